@@ -1,0 +1,38 @@
+"""Type stub for the Rust extension module (rust/py). Checked by mypy.stubtest
+in tests/test_native_stub.py so it cannot drift from the module."""
+
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+class DataFormatError(ValueError):
+    """A data file holds content that cannot be read; the message names the file and line."""
+
+def kd_order(points: npt.ArrayLike) -> npt.NDArray[np.int64]:
+    """Balanced k-d tree order: (N, 3) -> (N,), (B, N, 3) -> (B, N); N a power of two."""
+
+def resample(
+    n: int,
+    num_point: int,
+    *,
+    seed: int,
+    mode: Literal["no-replacement", "pointnet"] = "no-replacement",
+) -> npt.NDArray[np.int64]:
+    """num_point indices into n points, deterministic for seed."""
+
+def sample_surface(
+    vertices: npt.ArrayLike, faces: npt.ArrayLike, n: int, *, seed: int
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.int64]]:
+    """(points (n, 3), normals (n, 3), face_index (n,)) sampled uniformly by area."""
+
+def farthest_point_sample(
+    points: npt.ArrayLike, n: int, *, start: int = 0
+) -> npt.NDArray[np.int64]:
+    """Greedy farthest point sampling: (N, 3) -> (n,), (B, N, 3) -> (B, n)."""
+
+def set_num_threads(num_threads: int) -> None:
+    """Sets the worker-thread count of every parallel kernel."""
+
+def num_threads() -> int:
+    """The worker-thread count of the parallel kernels."""

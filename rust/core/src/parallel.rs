@@ -1,0 +1,98 @@
+//! The thread pool every parallel kernel runs on.
+//!
+//! rayon's global pool can be sized only once per process, but users want to
+//! change the size at run time (`contextnet3d.set_num_threads`), so we keep our
+//! own pool behind a lock and rebuild it on request. Its initial size comes from
+//! `CONTEXTNET3D_NUM_THREADS`, else from the number of available cores.
+
+use std::sync::{Arc, RwLock};
+
+use rayon::{ThreadPool, ThreadPoolBuilder};
+
+use crate::error::{Error, Result};
+
+/// Environment variable that sets the initial pool size.
+pub const NUM_THREADS_VAR: &str = "CONTEXTNET3D_NUM_THREADS";
+
+static POOL: RwLock<Option<Arc<ThreadPool>>> = RwLock::new(None);
+
+fn build_pool(num_threads: usize) -> Result<Arc<ThreadPool>> {
+    ThreadPoolBuilder::new()
+        .num_threads(num_threads)
+        .thread_name(|i| format!("contextnet3d-{i}"))
+        .build()
+        .map(Arc::new)
+        .map_err(|e| Error::invalid(format!("cannot start {num_threads} worker threads: {e}")))
+}
+
+/// Pool size requested by `CONTEXTNET3D_NUM_THREADS`, if it is set.
+fn threads_from_env() -> Result<Option<usize>> {
+    match std::env::var(NUM_THREADS_VAR) {
+        Err(_) => Ok(None),
+        Ok(text) if text.trim().is_empty() => Ok(None),
+        Ok(text) => match text.trim().parse::<usize>() {
+            Ok(k) if k >= 1 => Ok(Some(k)),
+            _ => Err(Error::invalid(format!(
+                "{NUM_THREADS_VAR}={text:?} is not a positive whole number; \
+                 set it to the number of worker threads (e.g. 4) or unset it"
+            ))),
+        },
+    }
+}
+
+fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+fn pool() -> Result<Arc<ThreadPool>> {
+    if let Some(pool) = POOL.read().unwrap_or_else(|e| e.into_inner()).as_ref() {
+        return Ok(Arc::clone(pool));
+    }
+    let mut slot = POOL.write().unwrap_or_else(|e| e.into_inner());
+    if let Some(pool) = slot.as_ref() {
+        return Ok(Arc::clone(pool));
+    }
+    let pool = build_pool(threads_from_env()?.unwrap_or_else(default_threads))?;
+    *slot = Some(Arc::clone(&pool));
+    Ok(pool)
+}
+
+/// Resizes the pool. Work already running finishes on the old pool.
+pub fn set_num_threads(num_threads: usize) -> Result<()> {
+    if num_threads == 0 {
+        return Err(Error::invalid(
+            "set_num_threads needs at least 1 thread, got 0",
+        ));
+    }
+    let pool = build_pool(num_threads)?;
+    *POOL.write().unwrap_or_else(|e| e.into_inner()) = Some(pool);
+    Ok(())
+}
+
+/// Number of worker threads the kernels use.
+pub fn num_threads() -> Result<usize> {
+    Ok(pool()?.current_num_threads())
+}
+
+/// Runs `work` inside the pool, so its rayon calls use our threads.
+pub fn install<R: Send>(work: impl FnOnce() -> R + Send) -> Result<R> {
+    Ok(pool()?.install(work))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resizing_changes_the_pool_seen_by_install() {
+        set_num_threads(3).unwrap();
+        assert_eq!(install(rayon::current_num_threads).unwrap(), 3);
+        set_num_threads(1).unwrap();
+        assert_eq!(num_threads().unwrap(), 1);
+    }
+
+    #[test]
+    fn zero_threads_is_refused() {
+        assert!(set_num_threads(0).is_err());
+    }
+}

@@ -1,0 +1,129 @@
+//! Farthest point sampling: greedily pick the point farthest (in squared
+//! Euclidean distance, f32) from those already picked, lowest index on ties.
+
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::parallel;
+
+fn check(n_points: usize, n: usize, start: usize) -> Result<()> {
+    if n_points == 0 {
+        return Err(Error::invalid("farthest_point_sample needs at least one point, got 0"));
+    }
+    if n > n_points {
+        return Err(Error::invalid(format!(
+            "cannot pick {n} distinct points from a cloud of {n_points}; \
+             use resample to draw with duplicates"
+        )));
+    }
+    if start >= n_points {
+        return Err(Error::invalid(format!(
+            "start = {start} is not a point index: the cloud has {n_points} points"
+        )));
+    }
+    Ok(())
+}
+
+fn sample_into(points: &[[f32; 3]], start: usize, out: &mut [i64], nearest: &mut Vec<f32>) {
+    if out.is_empty() {
+        return;
+    }
+    nearest.clear();
+    nearest.resize(points.len(), f32::INFINITY);
+    let mut current = start;
+    for slot in out.iter_mut() {
+        *slot = current as i64;
+        let c = points[current];
+        let mut best = 0usize;
+        let mut best_distance = -1.0f32;
+        for (i, (p, d)) in points.iter().zip(nearest.iter_mut()).enumerate() {
+            let (dx, dy, dz) = (p[0] - c[0], p[1] - c[1], p[2] - c[2]);
+            let distance = dx * dx + dy * dy + dz * dz;
+            if distance < *d {
+                *d = distance;
+            }
+            // Strictly greater: the lowest index wins a tie.
+            if *d > best_distance {
+                best_distance = *d;
+                best = i;
+            }
+        }
+        current = best;
+    }
+}
+
+/// `n` indices of one cloud, starting with `start`.
+pub fn farthest_point_sample(points: &[[f32; 3]], n: usize, start: usize) -> Result<Vec<i64>> {
+    check(points.len(), n, start)?;
+    let mut out = vec![0i64; n];
+    sample_into(points, start, &mut out, &mut Vec::new());
+    Ok(out)
+}
+
+/// `n` indices per cloud for clouds of `cloud_size` stored one after another,
+/// in parallel.
+pub fn farthest_point_sample_batch(
+    points: &[[f32; 3]],
+    cloud_size: usize,
+    n: usize,
+    start: usize,
+) -> Result<Vec<i64>> {
+    check(cloud_size, n, start)?;
+    let clouds = points.len() / cloud_size;
+    let mut out = vec![0i64; clouds * n];
+    if n == 0 {
+        return Ok(out);
+    }
+    parallel::install(|| {
+        out.par_chunks_mut(n)
+            .zip(points.par_chunks(cloud_size))
+            .for_each_init(Vec::new, |nearest, (picked, cloud)| {
+                sample_into(cloud, start, picked, nearest)
+            });
+    })?;
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn picks_the_extremes_of_a_line_first() {
+        let points: Vec<[f32; 3]> = (0..11).map(|i| [i as f32, 0.0, 0.0]).collect();
+        assert_eq!(farthest_point_sample(&points, 3, 0).unwrap(), vec![0, 10, 5]);
+        assert_eq!(farthest_point_sample(&points, 2, 4).unwrap(), vec![4, 10]);
+    }
+
+    #[test]
+    fn ties_go_to_the_lowest_index() {
+        // From the centre, the four corners are equally far: the first one wins.
+        let points = [[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [-1.0, -1.0, 0.0f32]];
+        assert_eq!(farthest_point_sample(&points, 2, 0).unwrap(), vec![0, 1]);
+    }
+
+    #[test]
+    fn picks_are_distinct_until_the_cloud_is_exhausted() {
+        let points: Vec<[f32; 3]> = (0..64).map(|i| [(i * 7 % 13) as f32, (i % 5) as f32, i as f32 * 0.1]).collect();
+        let mut picked = farthest_point_sample(&points, 64, 3).unwrap();
+        picked.sort_unstable();
+        assert!(picked.iter().copied().eq(0..64));
+    }
+
+    #[test]
+    fn batch_equals_one_cloud_at_a_time() {
+        let points: Vec<[f32; 3]> = (0..4 * 50).map(|i| [((i * 37) % 101) as f32, (i % 7) as f32, 0.0]).collect();
+        let batch = farthest_point_sample_batch(&points, 50, 10, 0).unwrap();
+        for c in 0..4 {
+            assert_eq!(&batch[c * 10..(c + 1) * 10], &farthest_point_sample(&points[c * 50..(c + 1) * 50], 10, 0).unwrap()[..]);
+        }
+    }
+
+    #[test]
+    fn bad_requests_are_refused() {
+        let points = [[0.0f32; 3]; 4];
+        assert!(farthest_point_sample(&points, 5, 0).is_err());
+        assert!(farthest_point_sample(&points, 2, 4).is_err());
+        assert!(farthest_point_sample(&[], 0, 0).is_err());
+    }
+}

@@ -1,0 +1,128 @@
+//! Resampling a cloud of `n` points to exactly `num_point` indices.
+
+use std::str::FromStr;
+
+use rand::seq::index;
+use rand::Rng;
+
+use crate::error::{Error, Result};
+use crate::random;
+
+/// How [`resample`] draws indices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ResampleMode {
+    /// `n >= num_point`: `num_point` distinct indices in random order.
+    /// `n < num_point`: every index, then extra copies spread as evenly as
+    /// possible (each index appears ⌊num_point/n⌋ or ⌈num_point/n⌉ times),
+    /// the indices that get one copy more chosen at random.
+    NoReplacement,
+    /// PointNet's `sample_data`: `n == num_point` keeps `0..n` in order;
+    /// `n > num_point` draws `num_point` indices *with* replacement;
+    /// `n < num_point` keeps `0..n` and appends `num_point - n` indices drawn
+    /// with replacement.
+    PointNet,
+}
+
+impl FromStr for ResampleMode {
+    type Err = Error;
+
+    fn from_str(text: &str) -> Result<Self> {
+        match text {
+            "no-replacement" => Ok(ResampleMode::NoReplacement),
+            "pointnet" => Ok(ResampleMode::PointNet),
+            other => Err(Error::invalid(format!(
+                "unknown sampling mode {other:?}; use \"no-replacement\" or \"pointnet\""
+            ))),
+        }
+    }
+}
+
+/// `num_point` indices into `n` points, deterministic for `seed`.
+pub fn resample(n: usize, num_point: usize, seed: u64, mode: ResampleMode) -> Result<Vec<i64>> {
+    if n == 0 {
+        return Err(Error::invalid(format!(
+            "cannot resample an empty cloud (n = 0) to {num_point} points"
+        )));
+    }
+    if num_point == 0 {
+        return Err(Error::invalid("num_point must be at least 1, got 0"));
+    }
+    let mut rng = random::generator(seed, 0);
+    let as_i64 = |i: usize| i as i64;
+    let indices = match mode {
+        ResampleMode::PointNet if n == num_point => (0..n).map(as_i64).collect(),
+        ResampleMode::PointNet if n > num_point => {
+            (0..num_point).map(|_| rng.random_range(0..n) as i64).collect()
+        }
+        ResampleMode::PointNet => {
+            let extra = (0..num_point - n).map(|_| rng.random_range(0..n) as i64);
+            (0..n).map(as_i64).chain(extra).collect()
+        }
+        ResampleMode::NoReplacement if n >= num_point => {
+            index::sample(&mut rng, n, num_point).into_iter().map(as_i64).collect()
+        }
+        ResampleMode::NoReplacement => {
+            let mut out = Vec::with_capacity(num_point);
+            for _ in 0..num_point / n {
+                out.extend((0..n).map(as_i64));
+            }
+            let rest = num_point % n;
+            out.extend(index::sample(&mut rng, n, rest).into_iter().map(as_i64));
+            out
+        }
+    };
+    Ok(indices)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn counts(indices: &[i64], n: usize) -> Vec<usize> {
+        let mut c = vec![0; n];
+        for &i in indices {
+            c[i as usize] += 1;
+        }
+        c
+    }
+
+    #[test]
+    fn no_replacement_draws_distinct_indices() {
+        let idx = resample(1000, 300, 7, ResampleMode::NoReplacement).unwrap();
+        assert_eq!(idx.len(), 300);
+        assert!(counts(&idx, 1000).iter().all(|&c| c <= 1));
+    }
+
+    #[test]
+    fn oversampling_keeps_every_point_and_spreads_copies() {
+        let idx = resample(10, 25, 1, ResampleMode::NoReplacement).unwrap();
+        let c = counts(&idx, 10);
+        assert!(c.iter().all(|&k| k == 2 || k == 3), "{c:?}");
+        assert_eq!(c.iter().sum::<usize>(), 25);
+    }
+
+    #[test]
+    fn pointnet_mode_matches_pointnet() {
+        assert_eq!(resample(5, 5, 3, ResampleMode::PointNet).unwrap(), vec![0, 1, 2, 3, 4]);
+        let up = resample(5, 9, 3, ResampleMode::PointNet).unwrap();
+        assert_eq!(&up[..5], &[0, 1, 2, 3, 4]);
+        assert!(up[5..].iter().all(|&i| (0..5).contains(&i)));
+        // Down-sampling with replacement: 200 draws from 256 repeat some index.
+        let down = resample(256, 200, 3, ResampleMode::PointNet).unwrap();
+        assert!(counts(&down, 256).iter().any(|&c| c > 1));
+    }
+
+    #[test]
+    fn same_seed_same_indices_other_seed_other_indices() {
+        let a = resample(4096, 1024, 11, ResampleMode::NoReplacement).unwrap();
+        assert_eq!(a, resample(4096, 1024, 11, ResampleMode::NoReplacement).unwrap());
+        assert_ne!(a, resample(4096, 1024, 12, ResampleMode::NoReplacement).unwrap());
+    }
+
+    #[test]
+    fn empty_input_and_zero_output_are_refused() {
+        assert!(resample(0, 4, 0, ResampleMode::NoReplacement).is_err());
+        assert!(resample(4, 0, 0, ResampleMode::PointNet).is_err());
+        assert!("bogus".parse::<ResampleMode>().is_err());
+    }
+}

@@ -1,0 +1,121 @@
+//! Checking arrays where they enter Rust.
+//!
+//! Anything array-like is accepted; it is converted (without a copy when it
+//! already fits) to a C-contiguous array of the working dtype, so strided
+//! views and float64 input just work. Wrong kinds of data are a `TypeError`,
+//! wrong shapes and non-finite values a `ValueError`, each naming the argument
+//! and what arrived.
+
+use numpy::{Element, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// dtype kinds numpy uses: floating point, signed and unsigned integers.
+pub const FLOAT: &[u8] = b"f";
+pub const INTEGER: &[u8] = b"iu";
+
+fn shape_text(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!("({})", shape.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")),
+    }
+}
+
+/// `value` as a read-only C-contiguous array of `T` (numpy dtype `target`),
+/// provided its dtype kind is one of `kinds`.
+pub fn contiguous<'py, T: Element>(
+    value: &Bound<'py, PyAny>,
+    name: &str,
+    kinds: &[u8],
+    target: &str,
+) -> PyResult<PyReadonlyArrayDyn<'py, T>> {
+    let py = value.py();
+    let numpy = py.import("numpy")?;
+    let array = match value.downcast::<PyUntypedArray>() {
+        Ok(array) => array.clone(),
+        Err(_) => numpy
+            .call_method1("asarray", (value,))
+            .and_then(|a| Ok(a.downcast_into::<PyUntypedArray>()?))
+            .map_err(|_| {
+                PyTypeError::new_err(format!(
+                    "{name} must be a numpy array (or convertible to one), got {}",
+                    value.get_type().name().map_or_else(|_| "?".into(), |n| n.to_string())
+                ))
+            })?,
+    };
+    let dtype = array.dtype();
+    if !kinds.contains(&dtype.kind()) {
+        let wanted = if kinds == FLOAT { "float32 or float64" } else { "an integer dtype" };
+        return Err(PyTypeError::new_err(format!(
+            "{name} must have dtype {wanted}, got {} (shape {})",
+            dtype.str()?,
+            shape_text(array.shape())
+        )));
+    }
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("dtype", target)?;
+    let converted = numpy.call_method("ascontiguousarray", (&array,), Some(&kwargs))?;
+    Ok(converted.downcast_into::<PyArrayDyn<T>>()?.readonly())
+}
+
+/// Points as a float32 array whose last axis is 3, with `allowed_ndim`
+/// leading-plus-point axes (2: (N, 3); 3: (B, N, 3)). Rejects NaN and inf.
+pub fn points<'py>(
+    value: &Bound<'py, PyAny>,
+    name: &str,
+    allowed_ndim: &[usize],
+) -> PyResult<PyReadonlyArrayDyn<'py, f32>> {
+    let array = contiguous::<f32>(value, name, FLOAT, "float32")?;
+    let shape = array.shape();
+    if !allowed_ndim.contains(&shape.len()) || shape.last() != Some(&3) {
+        let forms = allowed_ndim
+            .iter()
+            .map(|d| match d {
+                2 => "(N, 3)",
+                3 => "(B, N, 3)",
+                _ => "(..., 3)",
+            })
+            .collect::<Vec<_>>()
+            .join(" or ");
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape {forms} (x, y, z per point), got {}",
+            shape_text(shape)
+        )));
+    }
+    check_finite(array.as_slice()?, name, shape)?;
+    Ok(array)
+}
+
+/// Rejects NaN and inf, naming the first offending element.
+pub fn check_finite(values: &[f32], name: &str, shape: &[usize]) -> PyResult<()> {
+    if let Some(flat) = values.iter().position(|v| !v.is_finite()) {
+        let mut index = Vec::with_capacity(shape.len());
+        let mut rest = flat;
+        for &dim in shape.iter().rev() {
+            index.push(rest % dim.max(1));
+            rest /= dim.max(1);
+        }
+        index.reverse();
+        return Err(PyValueError::new_err(format!(
+            "{name} holds a non-finite value ({}) at index [{}]; drop or repair such points first",
+            values[flat],
+            index.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")
+        )));
+    }
+    Ok(())
+}
+
+/// A flat float32 slice of xyz triples as `[f32; 3]` points.
+pub fn as_points(values: &[f32]) -> Vec<[f32; 3]> {
+    values.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect()
+}
+
+/// The same without a copy when the memory is suitably aligned (it always is
+/// for arrays numpy allocated).
+pub fn view_points(values: &[f32]) -> std::borrow::Cow<'_, [[f32; 3]]> {
+    match bytemuck::try_cast_slice::<f32, [f32; 3]>(values) {
+        Ok(points) => std::borrow::Cow::Borrowed(points),
+        Err(_) => std::borrow::Cow::Owned(as_points(values)),
+    }
+}
