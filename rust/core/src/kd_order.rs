@@ -32,56 +32,173 @@ fn sortable_bits(x: f32) -> u32 {
     }
 }
 
-/// Axis of largest extent over `node`, lowest axis on ties.
+/// Reusable buffers for ordering one cloud (about 30 bytes a point).
+///
+/// The algorithm presorts the points once per axis and then, level by level,
+/// splits every node with stable partitions of those sorted lists, so no
+/// comparison is made after the presort:
+///
+/// * each node's range of `sorted[a]` holds its points ordered by
+///   (coordinate on axis a, original index), hence min and max of every axis
+///   (the extents) are the range's first and last entries;
+/// * the left child of a node split on axis A is the first half of its
+///   `sorted[A]` range, exactly the rule's (coordinate, index) order;
+/// * a stable partition of the two other lists by that membership keeps them
+///   sorted within each child.
+///
+/// The presort is a stable LSD radix sort over order-preserving integer keys,
+/// so ties fall to the original index without comparing it.
+#[derive(Default)]
+struct Scratch {
+    keys: Vec<u32>,
+    sorted: [Vec<u32>; 3],
+    next: [Vec<u32>; 3],
+    /// 0 where the point goes to the left child of its node, 1 to the right.
+    side: Vec<u8>,
+}
+
+const RADIX_BITS: u32 = 11;
+const RADIX_BUCKETS: usize = 1 << RADIX_BITS;
+
+/// Stable LSD radix sort of `0..keys.len()` by `keys`, into `out`.
+fn radix_sort_indices(keys: &[u32], out: &mut Vec<u32>, spare: &mut Vec<u32>) {
+    let n = keys.len();
+    out.clear();
+    out.extend(0..n as u32);
+    spare.resize(n, 0);
+    let mut counts = [0u32; RADIX_BUCKETS];
+    for shift in (0..32).step_by(RADIX_BITS as usize) {
+        counts.fill(0);
+        for &k in keys {
+            counts[((k >> shift) as usize) & (RADIX_BUCKETS - 1)] += 1;
+        }
+        // A digit every key shares moves nothing: skip the pass (common for
+        // the high bits, since coordinates of one cloud share sign and scale).
+        if counts.iter().any(|&c| c as usize == n) {
+            continue;
+        }
+        let mut start = 0u32;
+        for c in counts.iter_mut() {
+            let count = *c;
+            *c = start;
+            start += count;
+        }
+        for &i in out.iter() {
+            let digit = ((keys[i as usize] >> shift) as usize) & (RADIX_BUCKETS - 1);
+            spare[counts[digit] as usize] = i;
+            counts[digit] += 1;
+        }
+        std::mem::swap(out, spare);
+    }
+}
+
+/// Copies `src` into `dst`, the indices with `side == 0` first, each side in
+/// its original order. Exactly `half` indices of `src` have side 0.
+///
+/// This loop is most of the ordering's time, so it is branch-free (each index
+/// goes to the next free slot of its side, chosen by a conditional move) and
+/// skips bounds checks, which the invariants below make redundant.
 #[inline]
-fn split_axis(points: &[[f32; 3]], node: &[u32]) -> usize {
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    for &i in node {
-        let p = points[i as usize];
-        for axis in 0..3 {
-            lo[axis] = lo[axis].min(p[axis]);
-            hi[axis] = hi[axis].max(p[axis]);
+#[allow(unsafe_code)]
+fn stable_partition(src: &[u32], dst: &mut [u32], side: &[u8], half: usize) {
+    assert_eq!(src.len(), dst.len());
+    debug_assert_eq!(src.iter().filter(|&&i| side[i as usize] == 0).count(), half);
+    let (mut left, mut right) = (0usize, half);
+    for &i in src {
+        // SAFETY: every index in `src` is a point index < side.len() (the
+        // sorted lists are permutations of 0..n and side has n entries).
+        // `half` entries have side 0, so `left` stays < half and `right` <
+        // src.len() before each write; dst.len() == src.len().
+        unsafe {
+            debug_assert!((i as usize) < side.len());
+            let s = *side.get_unchecked(i as usize) as usize;
+            let slot = if s == 0 { left } else { right };
+            debug_assert!(slot < dst.len());
+            *dst.get_unchecked_mut(slot) = i;
+            left += 1 - s;
+            right += s;
         }
     }
-    let extent = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+}
+
+/// Axis of largest extent of the node whose sorted lists are given, lowest
+/// axis on ties.
+#[inline]
+fn split_axis_of_sorted(points: &[[f32; 3]], sorted: &[Vec<u32>; 3], start: usize, end: usize) -> usize {
+    let extent = |a: usize| points[sorted[a][end - 1] as usize][a] - points[sorted[a][start] as usize][a];
     let mut axis = 0;
+    let mut widest = extent(0);
     for candidate in 1..3 {
-        if extent[candidate] > extent[axis] {
+        let e = extent(candidate);
+        if e > widest {
+            widest = e;
             axis = candidate;
         }
     }
     axis
 }
 
-/// Orders one node in place; `keys` is scratch of the node's length.
-fn order_node(points: &[[f32; 3]], node: &mut [u32], keys: &mut [u64]) {
-    let n = node.len();
-    if n < 2 {
+/// Writes the k-d order of `points` (a power-of-two count) into `order`.
+fn order_cloud_into(points: &[[f32; 3]], order: &mut [u32], scratch: &mut Scratch) {
+    let n = points.len();
+    if n == 1 {
+        order[0] = 0;
         return;
     }
-    let axis = split_axis(points, node);
-    // (coordinate, index) packed into one u64: the index makes keys unique,
-    // so a selection at the middle yields exactly the lower half, and a plain
-    // integer compare is all the selection needs.
-    for (key, &i) in keys.iter_mut().zip(node.iter()) {
-        *key = (u64::from(sortable_bits(points[i as usize][axis])) << 32) | u64::from(i);
+    let Scratch { keys, sorted, next, side } = scratch;
+    for axis in 0..3 {
+        keys.clear();
+        keys.extend(points.iter().map(|p| sortable_bits(p[axis])));
+        radix_sort_indices(keys, &mut sorted[axis], &mut next[axis]);
+        next[axis].resize(n, 0);
     }
-    let half = n / 2;
-    if n == 2 {
-        if keys[0] > keys[1] {
-            keys.swap(0, 1);
+    side.resize(n, 0);
+
+    let mut size = n;
+    while size > 2 {
+        let half = size / 2;
+        for start in (0..n).step_by(size) {
+            let end = start + size;
+            let axis = split_axis_of_sorted(points, sorted, start, end);
+            let (left, right) = sorted[axis][start..end].split_at(half);
+            for &i in left {
+                side[i as usize] = 0;
+            }
+            for &i in right {
+                side[i as usize] = 1;
+            }
+            for b in 0..3 {
+                let (src, dst) = (&sorted[b][start..end], &mut next[b][start..end]);
+                if b == axis {
+                    dst.copy_from_slice(src);
+                } else {
+                    stable_partition(src, dst, side, half);
+                }
+            }
         }
-    } else {
-        keys.select_nth_unstable(half);
+        std::mem::swap(sorted, next);
+        size = half;
     }
-    for (slot, &key) in node.iter_mut().zip(keys.iter()) {
-        *slot = key as u32;
+    // Nodes of two points: the pair in the order of their own split axis.
+    // Both points come straight from one list: for two points the extent is
+    // |p - q| per axis, and the key order a single comparison.
+    for (pair, out) in sorted[0].chunks_exact(2).zip(order.chunks_exact_mut(2)) {
+        let (i, j) = (pair[0], pair[1]);
+        let (p, q) = (points[i as usize], points[j as usize]);
+        let extent = [(p[0] - q[0]).abs(), (p[1] - q[1]).abs(), (p[2] - q[2]).abs()];
+        let mut axis = 0;
+        for candidate in 1..3 {
+            if extent[candidate] > extent[axis] {
+                axis = candidate;
+            }
+        }
+        let key = |k: u32, point: [f32; 3]| (sortable_bits(point[axis]), k);
+        if key(i, p) <= key(j, q) {
+            out.copy_from_slice(&[i, j]);
+        } else {
+            out.copy_from_slice(&[j, i]);
+        }
     }
-    let (left, right) = node.split_at_mut(half);
-    let (left_keys, right_keys) = keys.split_at_mut(half);
-    order_node(points, left, left_keys);
-    order_node(points, right, right_keys);
 }
 
 fn check_cloud_size(n: usize) -> Result<()> {
@@ -97,26 +214,17 @@ fn check_cloud_size(n: usize) -> Result<()> {
     }
     if n > u32::MAX as usize {
         return Err(Error::invalid(format!(
-            "kd_order handles at most 2^31 points per cloud, got {n}"
+            "kd_order handles at most 2^32 points per cloud, got {n}"
         )));
     }
     Ok(())
-}
-
-/// Orders one cloud into `order` (its length is the cloud's), reusing `keys`.
-fn order_cloud_into(points: &[[f32; 3]], order: &mut [u32], keys: &mut Vec<u64>) {
-    for (slot, i) in order.iter_mut().zip(0u32..) {
-        *slot = i;
-    }
-    keys.resize(points.len(), 0);
-    order_node(points, order, keys);
 }
 
 /// The k-d order of one cloud: a permutation of `0..points.len()`.
 pub fn kd_order(points: &[[f32; 3]]) -> Result<Vec<u32>> {
     check_cloud_size(points.len())?;
     let mut order = vec![0u32; points.len()];
-    order_cloud_into(points, &mut order, &mut Vec::new());
+    order_cloud_into(points, &mut order, &mut Scratch::default());
     Ok(order)
 }
 
@@ -136,9 +244,9 @@ pub fn kd_order_batch(points: &[[f32; 3]], cloud_size: usize) -> Result<Vec<i64>
         out.par_chunks_mut(cloud_size)
             .zip(points.par_chunks(cloud_size))
             .for_each_init(
-                || (vec![0u32; cloud_size], Vec::with_capacity(cloud_size)),
-                |(order, keys), (out_cloud, cloud)| {
-                    order_cloud_into(cloud, order, keys);
+                || (vec![0u32; cloud_size], Scratch::default()),
+                |(order, scratch), (out_cloud, cloud)| {
+                    order_cloud_into(cloud, order, scratch);
                     for (o, &i) in out_cloud.iter_mut().zip(order.iter()) {
                         *o = i64::from(i);
                     }
@@ -178,6 +286,19 @@ mod tests {
         let mut node: Vec<u32> = (0..points.len() as u32).collect();
         recurse(points, &mut node);
         node
+    }
+
+    /// Axis of largest extent over `node`, lowest axis on ties, by a plain scan.
+    fn split_axis(points: &[[f32; 3]], node: &[u32]) -> usize {
+        let mut lo = [f32::INFINITY; 3];
+        let mut hi = [f32::NEG_INFINITY; 3];
+        for &i in node {
+            for axis in 0..3 {
+                lo[axis] = lo[axis].min(points[i as usize][axis]);
+                hi[axis] = hi[axis].max(points[i as usize][axis]);
+            }
+        }
+        (0..3).fold(0, |best, a| if hi[a] - lo[a] > hi[best] - lo[best] { a } else { best })
     }
 
     /// Checks the rule at every node of every level of an ordering.
