@@ -1,0 +1,73 @@
+"""resample: fixed-size index sets, PointNet's rule and the default rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import contextnet3d as c3
+
+
+def test_downsampling_draws_distinct_indices_in_range():
+    idx = c3.resample(5000, 4096, seed=1)
+    assert idx.dtype == np.int64 and idx.shape == (4096,)
+    assert len(np.unique(idx)) == 4096
+    assert idx.min() >= 0 and idx.max() < 5000
+
+
+def test_equal_sizes_keep_every_point():
+    assert sorted(c3.resample(300, 300, seed=2).tolist()) == list(range(300))
+
+
+def test_upsampling_keeps_every_point_and_spreads_the_copies():
+    idx = c3.resample(1000, 4096, seed=3)
+    counts = np.bincount(idx, minlength=1000)
+    # 4096 = 4 * 1000 + 96: every point four or five times, 96 of them five.
+    assert set(counts.tolist()) == {4, 5}
+    assert (counts == 5).sum() == 96
+
+
+def test_pointnet_mode_is_pointnets_sample_data():
+    np.testing.assert_array_equal(c3.resample(7, 7, seed=0, mode="pointnet"), np.arange(7))
+    up = c3.resample(7, 20, seed=0, mode="pointnet")
+    np.testing.assert_array_equal(up[:7], np.arange(7))
+    assert ((up[7:] >= 0) & (up[7:] < 7)).all()
+    # More points than wanted: PointNet draws with replacement, so 4096 of
+    # 5000 repeat some index (a distinct draw has probability ~ 0).
+    down = c3.resample(5000, 4096, seed=0, mode="pointnet")
+    assert len(np.unique(down)) < 4096
+
+
+def test_draws_are_uniform(rng=np.random.default_rng(0)):
+    counts = np.zeros(50)
+    for seed in range(400):
+        counts += np.bincount(c3.resample(50, 10, seed=seed), minlength=50)
+    # 4000 draws over 50 indices: 80 expected each; a chi-square at 49 dof
+    # exceeds 90 with probability < 1e-4.
+    chi2 = ((counts - 80) ** 2 / 80).sum()
+    assert chi2 < 90, chi2
+
+
+def test_same_seed_gives_the_same_indices():
+    a = c3.resample(10_000, 4096, seed=42)
+    np.testing.assert_array_equal(a, c3.resample(10_000, 4096, seed=42))
+    assert not np.array_equal(a, c3.resample(10_000, 4096, seed=43))
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "message"),
+    [
+        ((0, 10), {"seed": 0}, r"empty cloud \(n = 0\)"),
+        ((10, 0), {"seed": 0}, r"num_point must be at least 1"),
+        ((-1, 10), {"seed": 0}, r"non-negative"),
+        ((10, 4), {"seed": 0, "mode": "bogus"}, r"unknown sampling mode \"bogus\""),
+    ],
+)
+def test_bad_arguments_get_a_value_error(args, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        c3.resample(*args, **kwargs)
+
+
+def test_seed_is_keyword_only():
+    with pytest.raises(TypeError):
+        c3.resample(10, 4, 0)  # type: ignore[misc]
