@@ -6,6 +6,16 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "DataFormatError",
+    "farthest_point_sample",
+    "kd_order",
+    "num_threads",
+    "resample",
+    "sample_surface",
+    "set_num_threads",
+]
+
 class DataFormatError(ValueError):
     """A data file holds content that cannot be read; the message names the file and line."""
 

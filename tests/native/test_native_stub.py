@@ -11,7 +11,7 @@ import pytest
 def test_stub_matches_the_extension_module():
     pytest.importorskip("mypy")
     result = subprocess.run(
-        [sys.executable, "-m", "mypy.stubtest", "contextnet3d._native", "--ignore-missing-stub"],
+        [sys.executable, "-m", "mypy.stubtest", "contextnet3d._native"],
         capture_output=True,
         text=True,
         check=False,

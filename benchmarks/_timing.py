@@ -1,0 +1,39 @@
+"""Timing helpers shared by the benchmark scripts."""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+import time
+from typing import Callable
+
+
+def best_time(fn: Callable[[], object], *, repeat: int = 7, min_seconds: float = 0.2) -> float:
+    """Best wall time of one call of `fn` over `repeat` rounds; each round loops
+    until `min_seconds` has passed so short calls are timed in bulk."""
+    fn()  # warm-up: allocations, page faults, lazy pool start
+    best = float("inf")
+    for _ in range(repeat):
+        calls, start = 0, time.perf_counter()
+        while True:
+            fn()
+            calls += 1
+            elapsed = time.perf_counter() - start
+            if elapsed >= min_seconds:
+                break
+        best = min(best, elapsed / calls)
+    return best
+
+
+def machine() -> str:
+    """One line naming the CPU, core count and Python, for the record."""
+    model = platform.processor() or "unknown CPU"
+    try:
+        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
+        for line in lscpu.splitlines():
+            if line.startswith("Model name:"):
+                model = line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} logical cores, Python {platform.python_version()}, load {os.getloadavg()[0]:.1f}"
