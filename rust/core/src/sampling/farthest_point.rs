@@ -24,39 +24,63 @@ fn check(n_points: usize, n: usize, start: usize) -> Result<()> {
     Ok(())
 }
 
-fn sample_into(points: &[[f32; 3]], start: usize, out: &mut [i64], nearest: &mut Vec<f32>) {
+/// Per-cloud buffers: coordinates split by axis (so the distance update runs
+/// on SIMD lanes) and each point's squared distance to the nearest pick.
+#[derive(Default)]
+struct Scratch {
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    nearest: Vec<f32>,
+}
+
+fn sample_into(points: &[[f32; 3]], start: usize, out: &mut [i64], scratch: &mut Scratch) {
     if out.is_empty() {
         return;
+    }
+    let Scratch { xs, ys, zs, nearest } = scratch;
+    for (axis, column) in [&mut *xs, &mut *ys, &mut *zs].into_iter().enumerate() {
+        column.clear();
+        column.extend(points.iter().map(|p| p[axis]));
     }
     nearest.clear();
     nearest.resize(points.len(), f32::INFINITY);
     let mut current = start;
     for slot in out.iter_mut() {
         *slot = current as i64;
-        let c = points[current];
-        let mut best = 0usize;
-        let mut best_distance = -1.0f32;
-        for (i, (p, d)) in points.iter().zip(nearest.iter_mut()).enumerate() {
-            let (dx, dy, dz) = (p[0] - c[0], p[1] - c[1], p[2] - c[2]);
-            let distance = dx * dx + dy * dy + dz * dz;
-            if distance < *d {
-                *d = distance;
-            }
-            // Strictly greater: the lowest index wins a tie.
-            if *d > best_distance {
-                best_distance = *d;
-                best = i;
-            }
+        let [cx, cy, cz] = points[current];
+        // Three simple passes instead of one: each is a straight loop the
+        // compiler vectorises, where a fused loop with a running argmax is not.
+        for (((d, &x), &y), &z) in nearest.iter_mut().zip(xs.iter()).zip(ys.iter()).zip(zs.iter()) {
+            let (dx, dy, dz) = (x - cx, y - cy, z - cz);
+            *d = d.min(dx * dx + dy * dy + dz * dz);
         }
-        current = best;
+        let farthest = max_value(nearest);
+        // The first point at the maximum: the lowest index wins a tie.
+        current = nearest.iter().position(|&d| d == farthest).unwrap_or(0);
     }
+}
+
+/// The largest value, over 16 independent lanes so that it vectorises (a
+/// single running maximum is one long dependency chain). No NaN reaches here:
+/// inputs are checked finite.
+fn max_value(values: &[f32]) -> f32 {
+    let mut lanes = [f32::NEG_INFINITY; 16];
+    let chunks = values.chunks_exact(16);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for (lane, &v) in lanes.iter_mut().zip(chunk) {
+            *lane = if v > *lane { v } else { *lane };
+        }
+    }
+    tail.iter().chain(lanes.iter()).copied().fold(f32::NEG_INFINITY, f32::max)
 }
 
 /// `n` indices of one cloud, starting with `start`.
 pub fn farthest_point_sample(points: &[[f32; 3]], n: usize, start: usize) -> Result<Vec<i64>> {
     check(points.len(), n, start)?;
     let mut out = vec![0i64; n];
-    sample_into(points, start, &mut out, &mut Vec::new());
+    sample_into(points, start, &mut out, &mut Scratch::default());
     Ok(out)
 }
 
@@ -77,8 +101,8 @@ pub fn farthest_point_sample_batch(
     parallel::install(|| {
         out.par_chunks_mut(n)
             .zip(points.par_chunks(cloud_size))
-            .for_each_init(Vec::new, |nearest, (picked, cloud)| {
-                sample_into(cloud, start, picked, nearest)
+            .for_each_init(Scratch::default, |scratch, (picked, cloud)| {
+                sample_into(cloud, start, picked, scratch)
             });
     })?;
     Ok(out)
