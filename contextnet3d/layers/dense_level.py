@@ -19,7 +19,11 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from contextnet3d.layers.tree_linear import folded_batch_norm, normalize_activate
+from contextnet3d.layers.tree_linear import (
+    accumulate_matmul_,
+    folded_batch_norm,
+    normalize_activate,
+)
 from contextnet3d.layers.tree_ops import broadcast_add_
 
 
@@ -111,12 +115,14 @@ class DenseLevelMLP(nn.Module):
                 weights[src] = weights[src] * torch.cat(scales[first:])[:, None]
             shift = list(shifts)
         points = parts[0]
-        # Contributions of the input parts to all K layers at once; region parts are
-        # summed at their own (coarse) level and the bias is added there too.
+        b, n, _ = points.shape
+        n_in = len(self.in_channels)
+        # Region parts: one product per region for all K layers at once, summed at the
+        # coarse level (the bias is added there too), broadcast inside each layer.
         coarse: Tensor | None = None
         for length in sorted({p.shape[1] for p in parts[1:]}):
             acc: Tensor | None = None
-            for p, w in zip(parts[1:], weights[1 : len(parts)]):
+            for p, w in zip(parts[1:], weights[1:n_in]):
                 if p.shape[1] == length:
                     acc = F.linear(p, w) if acc is None else acc + F.linear(p, w)
             assert acc is not None
@@ -124,21 +130,25 @@ class DenseLevelMLP(nn.Module):
         if not self.training:
             bias = torch.cat([s for s in shift if s is not None]).to(points.dtype)
             coarse = bias.view(1, 1, -1) if coarse is None else coarse + bias
-        pushed = [F.linear(points, weights[0])]  # (B, N, sum(widths)) from the points
-        if coarse is not None:
-            pushed[0] = broadcast_add_(pushed[0], coarse)
-        n_in = len(self.in_channels)
+        sources = [points.reshape(b * n, -1)]
         h: Tensor | None = None
+        col = 0
         for k in range(k_layers):
-            pre = pushed[0][..., self._rows(0, k)]
+            w_k = self.widths[k]
+            # Layer k over cat(input, h_1..h_{k-1}) as a sum of products, accumulated
+            # in place by the matrix multiply itself (beta = 1): no concatenation.
+            acc2d = sources[0] @ weights[0][self._rows(0, k)].t()
             for j in range(1, k + 1):
-                pre = pre + pushed[j][..., self._rows(n_in + j - 1, k)]
-            if k == 0:
-                pre = pre.contiguous()
+                w = weights[n_in + j - 1][self._rows(n_in + j - 1, k)]
+                accumulate_matmul_(acc2d, sources[j], w)
+            pre = acc2d.view(b, n, w_k)
+            if coarse is not None:
+                pre = broadcast_add_(pre, coarse[..., col : col + w_k])
+            col += w_k
             norm = self.norms[k] if self.training else None
             h = normalize_activate(pre, norm, True)
             if k + 1 < k_layers:
-                pushed.append(F.linear(h, weights[n_in + k]))
+                sources.append(h.reshape(b * n, w_k))
         assert h is not None
         return h
 

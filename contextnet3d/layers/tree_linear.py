@@ -32,6 +32,22 @@ def folded_batch_norm(norm: nn.BatchNorm1d) -> tuple[Tensor, Tensor]:
     return scale, shift
 
 
+def accumulate_matmul_(acc: Tensor, x: Tensor, weight: Tensor) -> Tensor:
+    """acc += x @ weight.T in place, by the matrix multiply itself (beta = 1).
+
+    Args:
+        acc: (R, out) accumulator, the output of an earlier product.
+        x: (R, in).
+        weight: (out, in).
+
+    In-place ops are not autocast: operands take the accumulator's dtype, which is
+    the autocast dtype when the accumulator came from an autocast product.
+    """
+    if x.dtype != acc.dtype:
+        x = x.to(acc.dtype)
+    return acc.addmm_(x, weight.to(acc.dtype).t())
+
+
 def normalize_activate(x: Tensor, norm: nn.BatchNorm1d | None, act: bool) -> Tensor:
     """Training-mode BatchNorm over every point (channels last), then ReLU."""
     if norm is not None:
@@ -122,12 +138,14 @@ class TreeLinear(nn.Module):
                     continue
                 if acc is None:
                     acc = F.linear(p, w)
-                else:
-                    acc = acc + F.linear(p, w)
+                else:  # sum of products accumulated by the multiply itself (beta = 1)
+                    b = p.shape[0]
+                    acc = accumulate_matmul_(acc.view(-1, w.shape[0]), p.reshape(-1, w.shape[1]), w)
+                    acc = acc.view(b, length, -1)
             assert acc is not None
             if out is None:
                 if bias is not None:
-                    acc = acc + bias
+                    acc = acc + bias.to(acc.dtype)
             else:
                 acc = broadcast_add_(acc, out)
             out = acc
