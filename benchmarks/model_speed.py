@@ -112,9 +112,16 @@ def best_times(fns: dict[str, Callable[[], None]], reps: int) -> dict[str, float
     return {k: v * 1e3 for k, v in best.items()}
 
 
+def _inplace_addmm_flop(self_shape, a_shape, b_shape, *args, out_shape=None, **kwargs) -> int:  # type: ignore[no-untyped-def]
+    """FlopCounterMode knows addmm but not the in-place addmm_ the fast path uses."""
+    return 2 * a_shape[0] * a_shape[1] * b_shape[1]
+
+
 def flops(model: torch.nn.Module, x: dict) -> int:
+    """Matmul / conv FLOPs of one eval forward pass (2 per multiply-add)."""
     model.eval()
-    with torch.no_grad(), FlopCounterMode(display=False) as counter:
+    mapping = {torch.ops.aten.addmm_: _inplace_addmm_flop}
+    with torch.no_grad(), FlopCounterMode(display=False, custom_mapping=mapping) as counter:
         model(**x)
     return int(counter.get_total_flops())
 

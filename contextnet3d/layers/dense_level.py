@@ -79,6 +79,11 @@ class DenseLevelMLP(nn.Module):
                     w[row : row + self.widths[k]].uniform_(-bound, bound)
                     row += self.widths[k]
 
+    def _norm(self, k: int) -> nn.BatchNorm1d:
+        norm = self.norms[k]
+        assert isinstance(norm, nn.BatchNorm1d)
+        return norm
+
     def _rows(self, src: int, k: int) -> slice:
         first = self.first_layer[src]
         start = sum(self.widths[first:k])
@@ -110,7 +115,7 @@ class DenseLevelMLP(nn.Module):
         shift: list[Tensor | None] = [None] * k_layers
         if not self.training:
             # Inference: fold every BatchNorm into the rows of the layer it follows.
-            scales, shifts = zip(*(folded_batch_norm(n) for n in self.norms))
+            scales, shifts = zip(*(folded_batch_norm(self._norm(k)) for k in range(k_layers)))
             for src, first in enumerate(self.first_layer):
                 weights[src] = weights[src] * torch.cat(scales[first:])[:, None]
             shift = list(shifts)
@@ -145,7 +150,7 @@ class DenseLevelMLP(nn.Module):
             if coarse is not None:
                 pre = broadcast_add_(pre, coarse[..., col : col + w_k])
             col += w_k
-            norm = self.norms[k] if self.training else None
+            norm = self._norm(k) if self.training else None
             h = normalize_activate(pre, norm, True)
             if k + 1 < k_layers:
                 sources.append(h.reshape(b * n, w_k))

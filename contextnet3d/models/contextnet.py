@@ -242,9 +242,9 @@ class ContextNet3D(nn.Module):
         c: list[int] = [self.aggregation.out_channels]
         if cfg.task == "partseg":
             c.append(cfg.num_categories)  # the one-hot category, PointNet style
-        for w in cfg.fc_widths:
-            fcs.append(TreeLinear(c, w))
-            c = [w]
+        for width in cfg.fc_widths:
+            fcs.append(TreeLinear(c, width))
+            c = [width]
         self.fcs = nn.ModuleList(fcs)
         self.dropout = nn.Dropout(cfg.dropout)
         self.classifier = TreeLinear(c, cfg.num_classes, norm=False, act=False)
