@@ -270,12 +270,10 @@ class ContextNet3D(nn.Module):
         parts: list[Tensor] = [points]
         for level in self.levels:
             parts = level(parts)
-        x = self.aggregation(parts, n)
-        for i, fc in enumerate(self.fcs):
-            x = self.dropout(fc([x, *extra] if i == 0 else [x]))
-        if not self.fcs and extra:
-            x = torch.cat([x, extra[0].expand(-1, x.shape[1], -1)], dim=-1)
-        logits = self.classifier([x])
+        features = [self.aggregation(parts, n), *extra]
+        for fc in self.fcs:
+            features = [self.dropout(fc(features))]
+        logits = self.classifier(features)
         return logits[:, 0] if cfg.task == "cls" else logits
 
     def _one_hot(self, category: Tensor | None, points: Tensor) -> Tensor:

@@ -2,7 +2,7 @@
 
 Written from the published architecture: a shared MLP (64, 64, 64, 128, 1024) per
 point, max-pool over the cloud, then
-- classification: FC 512 -> FC 256 -> classes, dropout 0.3 before the last layer
+- classification: FC 512 -> FC 256 -> classes, dropout 0.3 after each FC layer
   (PointNet keeps 70 %);
 - semantic segmentation: the global feature through FC 256 -> FC 128, broadcast to
   every point beside its 1024-d feature, MLP 512 -> 256, dropout 0.3, classes.
@@ -36,7 +36,7 @@ class PointNetCls(nn.Module):
         in_channels: channels per point.
         point_widths: shared per-point MLP.
         fc_widths: fully connected layers on the global feature.
-        dropout: before the classifier.
+        dropout: after each fully connected layer.
     """
 
     def __init__(
@@ -62,8 +62,8 @@ class PointNetCls(nn.Module):
             x = layer([x])
         x = tree_max_pool(x, x.shape[1])  # (B, 1, 1024)
         for layer in self.fcs:
-            x = layer([x])
-        return self.classifier([self.dropout(x)])[:, 0]
+            x = self.dropout(layer([x]))
+        return self.classifier([x])[:, 0]
 
 
 class PointNetSemSeg(nn.Module):

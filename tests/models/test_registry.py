@@ -85,3 +85,12 @@ def test_progressive_off_aggregates_once_over_the_cloud() -> None:
     assert model_config("paper_semseg", num_classes=13).resolved_node_sizes() == (32, 128, 512)
     off = model_config("paper_cls", num_classes=40, progressive=False)
     assert off.resolved_node_sizes() == (1, 1, 0)
+
+
+def test_partseg_without_fc_layers_feeds_the_category_to_the_classifier() -> None:
+    model = build_model("tiny_partseg", num_classes=7, fc_widths=())
+    x = {"points": torch.randn(2, 64, 3), "category": torch.tensor([0, 5])}
+    out = model(**x)
+    assert out.shape == (2, 64, 7)
+    other = model(x["points"], torch.tensor([1, 5]))
+    assert not torch.allclose(out[0], other[0]) and torch.allclose(out[1], other[1])
