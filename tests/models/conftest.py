@@ -8,7 +8,7 @@ from types import ModuleType
 import pytest
 import torch
 
-from model_helpers import load_baseline
+from .model_helpers import load_baseline
 
 
 @pytest.fixture(scope="session")

@@ -10,7 +10,7 @@ import torch.nn.functional as F
 
 from contextnet3d.models import build_model
 
-from model_helpers import inputs, randomize_batch_norm
+from .model_helpers import inputs, randomize_batch_norm
 
 
 @pytest.mark.parametrize("name", ["tiny_cls", "tiny_partseg", "pointnet_semseg"])

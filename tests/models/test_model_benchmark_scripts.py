@@ -8,7 +8,7 @@ import sys
 
 import torch
 
-from model_helpers import REPO
+from .model_helpers import REPO
 
 
 def test_model_speed_rows_have_every_figure() -> None:

@@ -9,7 +9,7 @@ import torch
 from contextnet3d import kd_order
 from contextnet3d.models import build_model
 
-from model_helpers import randomize_batch_norm
+from .model_helpers import randomize_batch_norm
 
 
 def _kd_sorted(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -17,7 +17,7 @@ import torch
 
 from contextnet3d.models import ContextNet3D, build_model
 
-from model_helpers import inputs, randomize_batch_norm
+from .model_helpers import inputs, randomize_batch_norm
 
 SWITCHES = list(itertools.product([False, True], repeat=3))
 

@@ -9,7 +9,7 @@ import torch
 
 from contextnet3d.models import ContextNet3D, build_model, list_models, model_config
 
-from model_helpers import inputs
+from .model_helpers import inputs
 
 ALL = list_models()
 TINY = ["tiny_cls", "tiny_semseg", "tiny_partseg"]
