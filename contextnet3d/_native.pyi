@@ -1,7 +1,7 @@
 """Type stub for the Rust extension module (rust/py). Checked by mypy.stubtest
 in tests/test_native_stub.py so it cannot drift from the module."""
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -36,3 +36,31 @@ def set_num_threads(num_threads: int) -> None:
 
 def num_threads() -> int:
     """The worker-thread count of the parallel kernels."""
+
+# --- S3DIS preparation (rust/py/src/s3dis.rs); typed wrappers in contextnet3d.s3dis ---
+
+def load_room(
+    room_dir: str, *, on_bad_line: Literal["error", "skip"] = "error"
+) -> dict[str, Any]:
+    """Fields of a raw S3DIS room: area, name, xyz, offset, rgb, label, report."""
+
+def room_blocks(
+    xyz: npt.ArrayLike,
+    rgb: npt.ArrayLike,
+    label: npt.ArrayLike,
+    *,
+    block_size: float,
+    stride: float,
+    num_point: int,
+    min_points: int,
+    sampling: str,
+    features: str,
+    seed: int,
+) -> tuple[
+    npt.NDArray[np.float32],
+    npt.NDArray[np.uint8],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.int64],
+]:
+    """(features (B, N, 9), labels (B, N), indices (B, N), origins (B, 2), counts (B,))."""

@@ -9,6 +9,7 @@ pub mod error;
 pub mod kd_order;
 pub mod parallel;
 pub mod random;
+pub mod s3dis;
 pub mod sampling;
 
 pub use error::{Error, Result};

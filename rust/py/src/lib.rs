@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 mod arrays;
 mod errors;
 mod kd_order;
+mod s3dis;
 mod sampling;
 mod threads;
 
@@ -16,6 +17,7 @@ mod threads;
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     kd_order::register(m)?;
+    s3dis::register(m)?;
     sampling::register(m)?;
     threads::register(m)?;
     Ok(())

@@ -1,0 +1,87 @@
+"""Cutting rooms into fixed-size training blocks (PointNet's ``room2blocks``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from contextnet3d import _native
+from contextnet3d.s3dis.room import Room
+
+Sampling = Literal["no-replacement", "pointnet"]
+Features = Literal["pointnet", "centered"]
+
+
+@dataclass(frozen=True, eq=False)
+class Blocks:
+    """The blocks of one room.
+
+    Attributes:
+        features: float32 (B, num_point, 9): ``cx, cy, z, r, g, b, x/max_x,
+            y/max_y, z/max_z`` (colour in [0, 1], maxima of the room).
+        labels: uint8 (B, num_point).
+        indices: int64 (B, num_point), rows of the room's points, so every
+            block point maps back to its original point.
+        origins: float64 (B, 2), the block's (x0, y0) in the room's frame.
+        counts: int64 (B,), points inside the block before sampling.
+    """
+
+    features: npt.NDArray[np.float32]
+    labels: npt.NDArray[np.uint8]
+    indices: npt.NDArray[np.int64]
+    origins: npt.NDArray[np.float64]
+    counts: npt.NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return int(self.origins.shape[0])
+
+
+def room_blocks(
+    room: Room,
+    *,
+    block_size: float = 1.0,
+    stride: float = 1.0,
+    num_point: int = 4096,
+    min_points: int = 100,
+    sampling: Sampling = "no-replacement",
+    features: Features = "pointnet",
+    seed: int = 0,
+) -> Blocks:
+    """Cuts a room into ``block_size`` squares on a ``stride`` grid (z unbounded).
+
+    The grid is PointNet's: ``ceil((max - block_size) / stride) + 1`` blocks per
+    axis (at least one), origins ``(i * stride, j * stride)`` in x-major order;
+    a point belongs to every block whose closed square contains it; blocks
+    with fewer than ``min_points`` points are dropped. The split is one pass of
+    bucketing by grid cell in the Rust core.
+
+    Args:
+        sampling: ``"no-replacement"`` (default) draws distinct points, or all
+            points plus evenly spread copies when a block has fewer than
+            ``num_point``; ``"pointnet"`` is PointNet's rule (with replacement
+            when the block has more points, the identity when exactly
+            ``num_point``, all plus random duplicates when fewer).
+        features: ``"pointnet"`` centres x, y on ``min + block_size / 2`` with
+            the minimum over the block's *sampled* points (PointNet's quirk: the
+            frame moves with the sample); ``"centered"`` centres on the block's
+            geometric centre ``origin + block_size / 2``, so ``cx, cy`` lie in
+            ``[-block_size/2, block_size/2]`` whatever the sample.
+        seed: every block draws from its own stream derived from ``seed`` and
+            its grid cell, so results do not depend on the thread count.
+    """
+    arrays = _native.room_blocks(
+        room.xyz,
+        room.rgb,
+        room.label,
+        block_size=block_size,
+        stride=stride,
+        num_point=num_point,
+        min_points=min_points,
+        sampling=sampling,
+        features=features,
+        seed=seed,
+    )
+    return Blocks(*arrays)

@@ -1,0 +1,33 @@
+//! S3DIS preparation: raw rooms to training blocks.
+//!
+//! - [`room`]: reading `Area_N/<room>/Annotations/*.txt` (parallel, with the
+//!   repair rule for the known faults of real copies);
+//! - [`blocks`]: PointNet's `room2blocks` as one pass of bucketing;
+//! - [`store`]: the binary files of prepared rooms and block shards;
+//! - [`prepare`]: bulk preparation of a whole tree, resumable.
+
+pub mod blocks;
+mod parse;
+// pub mod prepare;
+pub mod room;
+// pub mod store;
+#[cfg(feature = "parquet")]
+pub mod manifest;
+
+pub use blocks::{room_blocks, BlockOptions, Blocks, Features, Sampling};
+pub use room::{load_room, Action, BadLinePolicy, ReportEntry, Room};
+
+/// The 13 classes; a label is the index into this list.
+pub const CLASSES: [&str; 13] = [
+    "ceiling", "floor", "wall", "beam", "column", "window", "door", "table", "chair", "sofa",
+    "bookcase", "board", "clutter",
+];
+
+/// Label of clutter, which also takes every class name outside the 13
+/// (S3DIS has `stairs`).
+pub const CLUTTER: u8 = 12;
+
+/// The label of an annotation file's class name (its name before the first `_`).
+pub fn class_label(class: &str) -> u8 {
+    CLASSES.iter().position(|&c| c == class).map_or(CLUTTER, |i| i as u8)
+}

@@ -1,0 +1,337 @@
+//! Parsing the `x y z r g b` lines of S3DIS annotation files.
+//!
+//! The hot path is a hand-rolled scanner: fields are split on spaces and tabs,
+//! and a plain decimal such as `-15.609` is converted exactly (Clinger's fast
+//! path: an integer mantissa of at most 15 digits divided by an exact power of
+//! ten is correctly rounded in IEEE arithmetic). Anything else (exponents,
+//! long mantissas) goes to `str::parse::<f64>`, which is also correctly
+//! rounded, so the result always equals a correct float64 parse.
+//!
+//! Lines that fail go to [`repair_line`], which applies the rule of the
+//! reference doc: a control byte is repaired where exactly one reading —
+//! deleting it, or reading it as a space — gives 6 valid numbers.
+
+/// One parsed point: raw coordinates (metres, float64) and colour.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Point {
+    pub xyz: [f64; 3],
+    pub rgb: [u8; 3],
+}
+
+/// Exact powers of ten in float64 (10^22 is the largest exact one).
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+#[inline]
+fn is_blank(byte: u8) -> bool {
+    byte == b' ' || byte == b'\t' || byte == b'\r'
+}
+
+/// Bytes that stand for nothing visible: ASCII control characters other than
+/// tab, line feed and carriage return, and DEL. These are the bytes the
+/// repair rule may delete or read as a space.
+#[inline]
+pub fn is_control(byte: u8) -> bool {
+    (byte < 0x20 && byte != b'\t' && byte != b'\n' && byte != b'\r') || byte == 0x7f
+}
+
+/// A line holding only spaces, tabs, carriage returns and NUL bytes carries no
+/// point (blank lines, padding at the end of a file) and is skipped silently.
+pub fn is_empty_line(line: &[u8]) -> bool {
+    line.iter().all(|&b| is_blank(b) || b == 0)
+}
+
+/// A number token as float64, or `None` when it is not a finite number.
+#[inline]
+fn parse_number(token: &[u8]) -> Option<f64> {
+    let (negative, digits) = match token.first()? {
+        b'-' => (true, &token[1..]),
+        b'+' => (false, &token[1..]),
+        _ => (false, token),
+    };
+    let mut mantissa: u64 = 0;
+    let mut count = 0usize;
+    let mut fraction = 0usize;
+    let mut seen_point = false;
+    let mut simple = !digits.is_empty();
+    for &byte in digits {
+        match byte {
+            b'0'..=b'9' => {
+                mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(byte - b'0'));
+                count += 1;
+                if seen_point {
+                    fraction += 1;
+                }
+            }
+            b'.' if !seen_point => seen_point = true,
+            _ => {
+                simple = false;
+                break;
+            }
+        }
+    }
+    if simple && count > 0 && count <= 15 {
+        let value = mantissa as f64 / POW10[fraction];
+        return Some(if negative { -value } else { value });
+    }
+    // General syntax (exponents, long mantissas): the standard library's
+    // correctly rounded parser. It also accepts "inf" and "nan", refused here.
+    let text = std::str::from_utf8(token).ok()?;
+    let value: f64 = text.parse().ok()?;
+    value.is_finite().then_some(value)
+}
+
+/// A colour channel: an integer 0-255, also when written as a float such as
+/// `106.000000`. Fractions and values outside 0-255 are refused.
+#[inline]
+fn parse_channel(token: &[u8]) -> Option<u8> {
+    if !token.is_empty() && token.len() <= 3 && token.iter().all(u8::is_ascii_digit) {
+        let value = token.iter().fold(0u32, |v, &d| v * 10 + u32::from(d - b'0'));
+        return u8::try_from(value).ok();
+    }
+    let value = parse_number(token)?;
+    (value.fract() == 0.0 && (0.0..=255.0).contains(&value)).then_some(value as u8)
+}
+
+/// Why a line is not a point.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LineFault {
+    /// The line has this many fields instead of 6.
+    FieldCount(usize),
+    /// Field `index` (0-based) is not a valid number for its column.
+    BadField(usize),
+}
+
+impl LineFault {
+    pub fn describe(&self, line: &[u8]) -> String {
+        const COLUMNS: [&str; 6] = ["x", "y", "z", "r", "g", "b"];
+        match self {
+            LineFault::FieldCount(n) => {
+                format!("expected 6 numbers (x y z r g b), found {n} fields")
+            }
+            LineFault::BadField(i) => {
+                let token = line
+                    .split(|&b| b == b' ' || b == b'\t')
+                    .filter(|t| !t.is_empty())
+                    .nth(*i)
+                    .unwrap_or_default();
+                let kind = if *i < 3 { "a finite number" } else { "an integer 0-255" };
+                format!(
+                    "field {} ({}) is {:?}, not {kind}",
+                    i + 1,
+                    COLUMNS[*i],
+                    escape(token)
+                )
+            }
+        }
+    }
+}
+
+/// Parses one line (without its `\n`) strictly: 6 fields separated by spaces
+/// or tabs, trailing whitespace and `\r` allowed.
+#[inline]
+pub fn parse_line(line: &[u8]) -> Result<Point, LineFault> {
+    let mut xyz = [0.0f64; 3];
+    let mut rgb = [0u8; 3];
+    let mut field = 0usize;
+    let mut position = 0usize;
+    let length = line.len();
+    loop {
+        while position < length && is_blank(line[position]) {
+            position += 1;
+        }
+        if position >= length {
+            break;
+        }
+        let start = position;
+        while position < length && !is_blank(line[position]) {
+            position += 1;
+        }
+        let token = &line[start..position];
+        match field {
+            0..=2 => xyz[field] = parse_number(token).ok_or(LineFault::BadField(field))?,
+            3..=5 => rgb[field - 3] = parse_channel(token).ok_or(LineFault::BadField(field))?,
+            _ => {}
+        }
+        field += 1;
+    }
+    if field != 6 {
+        return Err(LineFault::FieldCount(field));
+    }
+    Ok(Point { xyz, rgb })
+}
+
+/// The outcome of trying to repair a line that did not parse.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Repair {
+    /// Exactly one reading gives a point; `detail` says what was done.
+    Repaired { point: Point, detail: String },
+    /// No reading, or more than one, gives a point; `detail` says why.
+    Failed { detail: String },
+}
+
+/// At most this many control bytes in a line are tried (2^k readings).
+const MAX_CONTROL_BYTES: usize = 8;
+
+/// Applies the repair rule to a line that [`parse_line`] refused, or that
+/// holds control bytes.
+pub fn repair_line(line: &[u8]) -> Repair {
+    let controls: Vec<usize> = (0..line.len()).filter(|&i| is_control(line[i])).collect();
+    if controls.is_empty() {
+        let detail = match parse_line(line) {
+            Err(fault) => fault.describe(line),
+            Ok(_) => "line is valid".to_string(),
+        };
+        let detail = match line.iter().position(|&b| b >= 0x80) {
+            Some(column) => format!(
+                "{detail}; byte 0x{:02x} at column {} is not ASCII (not UTF-8 text of numbers)",
+                line[column],
+                column + 1
+            ),
+            None => detail,
+        };
+        return Repair::Failed { detail };
+    }
+    if controls.len() > MAX_CONTROL_BYTES {
+        return Repair::Failed {
+            detail: format!("{} control bytes in one line; not a damaged line but binary data", controls.len()),
+        };
+    }
+    // Every reading: each control byte either deleted (bit 0) or a space (bit 1).
+    let mut found: Vec<(Point, u32)> = Vec::new();
+    let mut variant = Vec::with_capacity(line.len());
+    for choice in 0u32..(1 << controls.len()) {
+        variant.clear();
+        let mut next = 0usize;
+        for (k, &at) in controls.iter().enumerate() {
+            variant.extend_from_slice(&line[next..at]);
+            if choice & (1 << k) != 0 {
+                variant.push(b' ');
+            }
+            next = at + 1;
+        }
+        variant.extend_from_slice(&line[next..]);
+        if let Ok(point) = parse_line(&variant) {
+            if !found.iter().any(|(p, _)| same_point(p, &point)) {
+                found.push((point, choice));
+            }
+        }
+    }
+    let describe_choice = |choice: u32| {
+        controls
+            .iter()
+            .enumerate()
+            .map(|(k, &at)| {
+                let how = if choice & (1 << k) != 0 { "read as a space" } else { "deleted" };
+                format!("byte 0x{:02x} at column {} {how}", line[at], at + 1)
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match found.as_slice() {
+        [(point, choice)] => Repair::Repaired { point: *point, detail: describe_choice(*choice) },
+        [] => Repair::Failed {
+            detail: format!(
+                "control byte{} {} and neither deleting nor reading as a space gives 6 numbers",
+                if controls.len() == 1 { "" } else { "s" },
+                controls.iter().map(|&at| format!("0x{:02x} at column {}", line[at], at + 1)).collect::<Vec<_>>().join(", ")
+            ),
+        },
+        several => Repair::Failed {
+            detail: format!(
+                "ambiguous: {} readings give different points ({})",
+                several.len(),
+                several.iter().map(|(_, c)| describe_choice(*c)).collect::<Vec<_>>().join(" / ")
+            ),
+        },
+    }
+}
+
+fn same_point(a: &Point, b: &Point) -> bool {
+    a.rgb == b.rgb && a.xyz.iter().zip(&b.xyz).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// The line as readable text: printable ASCII as is, other bytes as `\xNN`.
+pub fn escape(line: &[u8]) -> String {
+    let mut text = String::with_capacity(line.len());
+    for &byte in line {
+        if (0x20..0x7f).contains(&byte) {
+            text.push(byte as char);
+        } else {
+            text.push_str(&format!("\\x{byte:02x}"));
+        }
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(xyz: [f64; 3], rgb: [u8; 3]) -> Point {
+        Point { xyz, rgb }
+    }
+
+    #[test]
+    fn parses_plain_lines_exactly_like_the_standard_parser() {
+        let p = parse_line(b"-15.609 39.505 2.214 71 64 54").unwrap();
+        assert_eq!(p, point([-15.609, 39.505, 2.214], [71, 64, 54]));
+        for text in ["0.1", "-0.000", "123456.789", "1e-3", "12345678901234567.5", "+2.5", ".5", "5."] {
+            let want: f64 = text.parse().unwrap();
+            assert_eq!(parse_number(text.as_bytes()).unwrap().to_bits(), want.to_bits(), "{text}");
+        }
+    }
+
+    #[test]
+    fn accepts_float_colours_crlf_tabs_and_trailing_spaces() {
+        let p = parse_line(b"1.0\t2.0 3.0 106.000000 7 255.0  \r").unwrap();
+        assert_eq!(p, point([1.0, 2.0, 3.0], [106, 7, 255]));
+    }
+
+    #[test]
+    fn refuses_wrong_field_counts_bad_numbers_and_bad_colours() {
+        assert_eq!(parse_line(b"1 2 3 4 5"), Err(LineFault::FieldCount(5)));
+        assert_eq!(parse_line(b"1 2 3 4 5 6 7"), Err(LineFault::FieldCount(7)));
+        assert_eq!(parse_line(b"1 2 nan 4 5 6"), Err(LineFault::BadField(2)));
+        assert_eq!(parse_line(b"1 2 3 256 5 6"), Err(LineFault::BadField(3)));
+        assert_eq!(parse_line(b"1 2 3 4.5 5 6"), Err(LineFault::BadField(3)));
+    }
+
+    #[test]
+    fn control_byte_for_a_space_is_read_as_a_space() {
+        match repair_line(b"1.5 2.5\x033.5 10 20 30") {
+            Repair::Repaired { point: p, detail } => {
+                assert_eq!(p, point([1.5, 2.5, 3.5], [10, 20, 30]));
+                assert!(detail.contains("read as a space"), "{detail}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn control_byte_inside_a_number_is_deleted() {
+        match repair_line(b"1.5 2.5 -9.1\x1660 103.0\x100000 20 30") {
+            Repair::Repaired { point: p, .. } => assert_eq!(p, point([1.5, 2.5, -9.16], [103, 20, 30])),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn nul_beside_a_number_is_harmless() {
+        match repair_line(b"1.5\x00 2.5 3.5 10 20 30") {
+            Repair::Repaired { point: p, .. } => assert_eq!(p, point([1.5, 2.5, 3.5], [10, 20, 30])),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn ambiguous_and_hopeless_lines_are_not_repaired() {
+        // Two control bytes, two different valid readings: 1 2 3 4 56 7 or 1 2 34 5 6 7.
+        assert!(matches!(repair_line(b"1 2 3\x014 5\x016 7"), Repair::Failed { .. }));
+        assert!(matches!(repair_line(b"1 2 3 4 5\x016"), Repair::Repaired { .. }));
+        assert!(matches!(repair_line(b"1 2 3 4 x\x01"), Repair::Failed { .. }));
+        assert!(matches!(repair_line(b"1 2 3 4 5 \xff6"), Repair::Failed { .. }));
+    }
+}

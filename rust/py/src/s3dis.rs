@@ -1,0 +1,128 @@
+//! S3DIS preparation: reading raw rooms, cutting blocks, bulk preparation.
+//! Glue only; the work is in `contextnet3d_core::s3dis`.
+
+use std::path::PathBuf;
+
+use contextnet3d_core::s3dis::{self, BadLinePolicy, BlockOptions, Blocks, ReportEntry, Room};
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::arrays;
+use crate::errors::IntoPyResult;
+
+type Report = Vec<(String, u64, &'static str, String, String)>;
+
+fn report_rows(report: Vec<ReportEntry>) -> Report {
+    report
+        .into_iter()
+        .map(|r| (r.file.to_string_lossy().into_owned(), r.line, r.action.as_str(), r.text, r.detail))
+        .collect()
+}
+
+fn rows<T: numpy::Element + Copy, const K: usize>(values: Vec<[T; K]>) -> Array2<T> {
+    let n = values.len();
+    Array2::from_shape_vec((n, K), values.into_iter().flatten().collect()).expect("n rows of K")
+}
+
+/// The fields of a room as a dict of numpy arrays (the Python `Room` wraps it).
+fn room_dict(py: Python<'_>, room: Room) -> PyResult<Bound<'_, PyDict>> {
+    let dict = PyDict::new(py);
+    dict.set_item("area", room.area)?;
+    dict.set_item("name", room.name)?;
+    dict.set_item("offset", Array1::from(room.offset.to_vec()).into_pyarray(py))?;
+    dict.set_item("xyz", rows(room.xyz).into_pyarray(py))?;
+    dict.set_item("rgb", rows(room.rgb).into_pyarray(py))?;
+    dict.set_item("label", Array1::from(room.label).into_pyarray(py))?;
+    dict.set_item("report", report_rows(room.report))?;
+    Ok(dict)
+}
+
+/// Reads `room_dir/Annotations/*.txt`; see `contextnet3d.s3dis.load_room`.
+#[pyfunction]
+#[pyo3(signature = (room_dir, *, on_bad_line = "error"))]
+fn load_room<'py>(py: Python<'py>, room_dir: PathBuf, on_bad_line: &str) -> PyResult<Bound<'py, PyDict>> {
+    let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
+    let room = py.detach(|| s3dis::load_room(&room_dir, policy)).into_py_result()?;
+    room_dict(py, room)
+}
+
+#[allow(clippy::type_complexity)]
+fn blocks_tuple(
+    py: Python<'_>,
+    blocks: Blocks,
+) -> (
+    Bound<'_, PyArray3<f32>>,
+    Bound<'_, PyArray2<u8>>,
+    Bound<'_, PyArray2<i64>>,
+    Bound<'_, PyArray2<f64>>,
+    Bound<'_, PyArray1<i64>>,
+) {
+    let (b, n) = (blocks.len(), blocks.num_point);
+    (
+        Array3::from_shape_vec((b, n, s3dis::blocks::CHANNELS), blocks.features).expect("B x N x 9").into_pyarray(py),
+        Array2::from_shape_vec((b, n), blocks.labels).expect("B x N").into_pyarray(py),
+        Array2::from_shape_vec((b, n), blocks.indices).expect("B x N").into_pyarray(py),
+        rows(blocks.origins).into_pyarray(py),
+        Array1::from(blocks.counts).into_pyarray(py),
+    )
+}
+
+/// Cuts a room into blocks; see `contextnet3d.s3dis.room_blocks`.
+/// Returns (features, labels, indices, origins, counts).
+#[pyfunction]
+#[pyo3(signature = (xyz, rgb, label, *, block_size, stride, num_point, min_points, sampling, features, seed))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn room_blocks<'py>(
+    py: Python<'py>,
+    xyz: &Bound<'py, PyAny>,
+    rgb: &Bound<'py, PyAny>,
+    label: &Bound<'py, PyAny>,
+    block_size: f64,
+    stride: f64,
+    num_point: usize,
+    min_points: usize,
+    sampling: &str,
+    features: &str,
+    seed: u64,
+) -> PyResult<(
+    Bound<'py, PyArray3<f32>>,
+    Bound<'py, PyArray2<u8>>,
+    Bound<'py, PyArray2<i64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<i64>>,
+)> {
+    let options = BlockOptions {
+        block_size,
+        stride,
+        num_point,
+        min_points,
+        sampling: sampling.parse().into_py_result()?,
+        features: features.parse().into_py_result()?,
+        seed,
+    };
+    let xyz = arrays::points(xyz, "xyz", &[2])?;
+    let rgb = arrays::contiguous::<u8>(rgb, "rgb", arrays::INTEGER, "uint8")?;
+    let label = arrays::contiguous::<u8>(label, "label", arrays::INTEGER, "uint8")?;
+    let n = xyz.shape()[0];
+    if rgb.shape() != [n, 3] {
+        return Err(PyValueError::new_err(format!("rgb must have shape ({n}, 3) like xyz, got {:?}", rgb.shape())));
+    }
+    if label.shape() != [n] {
+        return Err(PyValueError::new_err(format!("label must have shape ({n},) like xyz, got {:?}", label.shape())));
+    }
+    let points = arrays::view_points(xyz.as_slice()?);
+    let colours: Vec<[u8; 3]> = rgb.as_slice()?.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let labels = label.as_slice()?;
+    let blocks = py
+        .detach(|| s3dis::room_blocks(&points, &colours, labels, &options))
+        .into_py_result()?;
+    Ok(blocks_tuple(py, blocks))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(load_room, m)?)?;
+    m.add_function(wrap_pyfunction!(room_blocks, m)?)
+}

@@ -1,0 +1,1 @@
+"""Specifications of S3DIS preparation (contextnet3d.s3dis, contextnet3d-blocks)."""
