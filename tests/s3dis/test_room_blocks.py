@@ -1,0 +1,135 @@
+"""room_blocks against a numpy reference of PointNet's room2blocks written
+from the reference doc: same block origins and counts, indices drawn from the
+right block, features equal given the indices."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from contextnet3d.s3dis import Room, load_room, room_blocks
+
+
+def reference_grid(xyz: np.ndarray, block_size: float, stride: float, min_points: int) -> list[tuple[float, float, np.ndarray]]:
+    """PointNet's grid and membership: (x0, y0, member indices) per kept block."""
+    points = xyz.astype(np.float64)
+    limit = points.max(axis=0)
+    nx = max(1, int(np.ceil((limit[0] - block_size) / stride)) + 1)
+    ny = max(1, int(np.ceil((limit[1] - block_size) / stride)) + 1)
+    blocks = []
+    for i in range(nx):
+        for j in range(ny):
+            x0, y0 = i * stride, j * stride
+            inside = (
+                (points[:, 0] >= x0) & (points[:, 0] <= x0 + block_size)
+                & (points[:, 1] >= y0) & (points[:, 1] <= y0 + block_size)
+            )  # fmt: skip
+            if inside.sum() < min_points:
+                continue
+            blocks.append((x0, y0, np.flatnonzero(inside)))
+    return blocks
+
+
+def reference_features(room: Room, indices: np.ndarray, origin: np.ndarray, block_size: float, centred: bool) -> np.ndarray:
+    """The 9 channels of PointNet's room2blocks_plus_normalized (float64, then float32)."""
+    xyz = room.xyz.astype(np.float64)
+    maxima = xyz.max(axis=0)
+    p = xyz[indices]
+    out = np.zeros((len(indices), 9))
+    if centred:
+        cx, cy = origin[0] + block_size / 2, origin[1] + block_size / 2
+    else:
+        cx, cy = p[:, 0].min() + block_size / 2, p[:, 1].min() + block_size / 2
+    out[:, 0] = p[:, 0] - cx
+    out[:, 1] = p[:, 1] - cy
+    out[:, 2] = p[:, 2]
+    out[:, 3:6] = room.rgb[indices].astype(np.float64) / 255.0
+    out[:, 6:9] = p / maxima
+    return out.astype(np.float32)
+
+
+@pytest.mark.parametrize(("block_size", "stride"), [(1.0, 1.0), (1.0, 0.5)])
+def test_real_rooms_match_the_reference_grid_counts_and_features(real_room_dir: Path, block_size: float, stride: float) -> None:
+    room = load_room(real_room_dir)
+    blocks = room_blocks(room, block_size=block_size, stride=stride, sampling="pointnet", features="pointnet", seed=3)
+    want = reference_grid(room.xyz, block_size, stride, 100)
+    assert len(blocks) == len(want) > 0
+    np.testing.assert_array_equal(blocks.origins, [[x0, y0] for x0, y0, _ in want])
+    np.testing.assert_array_equal(blocks.counts, [len(m) for _, _, m in want])
+    assert blocks.features.shape == (len(want), 4096, 9) and blocks.features.dtype == np.float32
+    for b, (_, _, members) in enumerate(want):
+        idx = blocks.indices[b]
+        assert np.isin(idx, members).all(), f"block {b} holds points from outside it"
+        if len(members) < 4096:  # PointNet keeps every point, in order, then duplicates
+            np.testing.assert_array_equal(idx[: len(members)], members)
+        np.testing.assert_array_equal(blocks.labels[b], room.label[idx])
+        np.testing.assert_array_equal(blocks.features[b], reference_features(room, idx, blocks.origins[b], block_size, False))
+
+
+def test_centered_features_use_the_block_centre(real_room_dir: Path) -> None:
+    room = load_room(real_room_dir)
+    blocks = room_blocks(room, features="centered", stride=0.5)
+    for b in range(len(blocks)):
+        want = reference_features(room, blocks.indices[b], blocks.origins[b], 1.0, True)
+        np.testing.assert_array_equal(blocks.features[b], want)
+    assert np.abs(blocks.features[:, :, :2]).max() <= 0.5
+
+
+def test_no_replacement_sampling_draws_distinct_points_or_all_of_them(real_room_dir: Path) -> None:
+    room = load_room(real_room_dir)
+    blocks = room_blocks(room, num_point=2048, stride=0.5)
+    want = reference_grid(room.xyz, 1.0, 0.5, 100)
+    for b, (_, _, members) in enumerate(want):
+        distinct = np.unique(blocks.indices[b])
+        if len(members) >= 2048:
+            assert len(distinct) == 2048
+        else:
+            np.testing.assert_array_equal(distinct, members)
+
+
+def synthetic_room(n: int, seed: int) -> Room:
+    rng = np.random.default_rng(seed)
+    # Coordinates on a 1 cm lattice: many points sit exactly on block edges.
+    xyz = (rng.integers(0, 420, (n, 3)) / 100).astype(np.float32)
+    return Room(
+        area="Area_0", name="synthetic_1", xyz=xyz, offset=np.zeros(3),
+        rgb=rng.integers(0, 256, (n, 3), dtype=np.uint8), label=rng.integers(0, 13, n, dtype=np.uint8),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(("block_size", "stride"), [(1.0, 0.5), (1.5, 0.7), (0.5, 1.0)])
+def test_points_on_block_boundaries_belong_to_both_blocks(block_size: float, stride: float) -> None:
+    room = synthetic_room(20_000, 1)
+    blocks = room_blocks(room, block_size=block_size, stride=stride, num_point=64, min_points=1)
+    want = reference_grid(room.xyz, block_size, stride, 1)
+    np.testing.assert_array_equal(blocks.origins, [[x0, y0] for x0, y0, _ in want])
+    np.testing.assert_array_equal(blocks.counts, [len(m) for _, _, m in want])
+
+
+def test_blocks_below_min_points_are_dropped() -> None:
+    room = synthetic_room(3_000, 2)
+    counts = room_blocks(room, min_points=1).counts
+    kept = room_blocks(room, min_points=int(np.median(counts)) + 1).counts
+    assert 0 < len(kept) < len(counts) and kept.min() > np.median(counts)
+
+
+def test_same_seed_same_blocks_other_seed_other_sample() -> None:
+    room = synthetic_room(50_000, 3)
+    a, b = room_blocks(room, seed=5), room_blocks(room, seed=5)
+    np.testing.assert_array_equal(a.indices, b.indices)
+    assert not np.array_equal(a.indices, room_blocks(room, seed=6).indices)
+
+
+def test_bad_arguments_are_refused() -> None:
+    room = synthetic_room(1_000, 4)
+    with pytest.raises(ValueError, match="stride"):
+        room_blocks(room, stride=0)
+    with pytest.raises(ValueError, match="sampling"):
+        room_blocks(room, sampling="random")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="features"):
+        room_blocks(room, features="raw")  # type: ignore[arg-type]
+    broken = Room(area="A", name="r", xyz=room.xyz, offset=room.offset, rgb=room.rgb[:10], label=room.label)
+    with pytest.raises(ValueError, match=r"rgb must have shape \(1000, 3\)"):
+        room_blocks(broken)
