@@ -8,9 +8,9 @@
 
 pub mod blocks;
 mod parse;
-// pub mod prepare;
+pub mod prepare;
 pub mod room;
-// pub mod store;
+pub mod store;
 #[cfg(feature = "parquet")]
 pub mod manifest;
 

@@ -1,0 +1,139 @@
+//! The subcommands and what they share: options, the per-room loop, the
+//! summary and the report of repaired or skipped lines.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone, RoomSource, Summary};
+use contextnet3d_core::s3dis::{Action, BadLinePolicy};
+use contextnet3d_core::{parallel, Error, Result};
+
+use crate::{exit, progress};
+
+mod collect;
+mod split;
+mod stats;
+
+/// Prepare S3DIS (Stanford3dDataset_v1.2_Aligned_Version) for training: raw
+/// rooms to cached rooms, PointNet-style blocks and a Parquet manifest.
+#[derive(Debug, Parser)]
+#[command(name = "contextnet3d-blocks", version, about, long_about = None)]
+pub struct Cli {
+    /// Worker threads (default: CONTEXTNET3D_NUM_THREADS, else every core).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long, short, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    Collect(collect::Args),
+    Split(split::Args),
+    Stats(stats::Args),
+}
+
+/// What to do with a line that no repair makes valid.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum OnBadLine {
+    /// Fail the room, naming the file and line (other rooms go on).
+    Error,
+    /// Drop the line and list it in report.tsv.
+    Skip,
+}
+
+impl From<OnBadLine> for BadLinePolicy {
+    fn from(value: OnBadLine) -> Self {
+        match value {
+            OnBadLine::Error => BadLinePolicy::Error,
+            OnBadLine::Skip => BadLinePolicy::Skip,
+        }
+    }
+}
+
+pub fn run(cli: Cli) -> Result<ExitCode> {
+    if let Some(threads) = cli.threads {
+        parallel::set_num_threads(threads)?;
+    }
+    match cli.command {
+        Command::Collect(args) => collect::run(args, cli.quiet),
+        Command::Split(args) => split::run(args, cli.quiet),
+        Command::Stats(args) => stats::run(args, cli.quiet),
+    }
+}
+
+/// Runs `work` over every room with a progress bar; a room that fails is
+/// reported and the run goes on with the next one.
+fn for_each_room(
+    rooms: &[RoomSource],
+    quiet: bool,
+    mut work: impl FnMut(&RoomSource) -> Result<RoomDone>,
+) -> (Vec<RoomDone>, Vec<(String, Error)>) {
+    let bar = progress::rooms_bar(rooms.len(), quiet);
+    let mut done = Vec::with_capacity(rooms.len());
+    let mut failed = Vec::new();
+    for source in rooms {
+        bar.set_message(format!("{}/{}", source.area, source.name));
+        match work(source) {
+            Ok(room) => {
+                if let Outcome::Redone(why) = &room.outcome {
+                    bar.suspend(|| eprintln!("{}/{}: redone ({why})", room.area, room.name));
+                }
+                done.push(room);
+            }
+            Err(error) => {
+                bar.suspend(|| eprintln!("{}/{}: failed: {error}", source.area, source.name));
+                failed.push((format!("{}/{}", source.area, source.name), error));
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    (done, failed)
+}
+
+/// The end of a run: report file, summary, failures and the exit code.
+fn finish(out: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str, seconds: f64) -> Result<ExitCode> {
+    let report_path = out.join(prepare::REPORT);
+    prepare::write_report(&report_path, done)?;
+    let Summary { rooms, written, skipped, redone, points, blocks, repaired_lines, skipped_lines } = prepare::summarize(done);
+    let blocks_text = if what == "split" { format!(", {blocks} blocks") } else { String::new() };
+    println!(
+        "{what}: {rooms} rooms ({written} written, {skipped} already done, {redone} redone), \
+         {points} points{blocks_text} in {seconds:.1} s"
+    );
+    if repaired_lines + skipped_lines > 0 {
+        println!("{repaired_lines} lines repaired, {skipped_lines} skipped; every one is listed in {}", report_path.display());
+        for room in done {
+            for entry in room.report.iter().take(5) {
+                let verb = if entry.action == Action::Repaired { "repaired" } else { "skipped" };
+                println!("  {}:{}: {verb}: {} ({})", entry.file.display(), entry.line, entry.text, entry.detail);
+            }
+        }
+    }
+    if failed.is_empty() {
+        return Ok(ExitCode::SUCCESS);
+    }
+    eprintln!("{} rooms failed:", failed.len());
+    for (room, error) in failed {
+        eprintln!("  {room}: {error}");
+    }
+    let code = if failed.iter().all(|(_, e)| matches!(e, Error::Format { .. })) {
+        eprintln!("rerun with --on-bad-line skip to drop lines that cannot be repaired (finished rooms are kept)");
+        exit::DATA
+    } else if failed.iter().any(|(_, e)| matches!(e, Error::Io { .. })) {
+        exit::IO
+    } else {
+        exit::USAGE
+    };
+    Ok(ExitCode::from(code))
+}
+
+fn output_folder(out: &Path) -> Result<PathBuf> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    Ok(out.to_path_buf())
+}

@@ -1,0 +1,24 @@
+//! Exit codes, one per kind of failure, so scripts can tell them apart.
+//!
+//! | code | meaning |
+//! | --- | --- |
+//! | 0 | every room prepared |
+//! | 1 | some rooms failed on their data (bad lines); the others were prepared |
+//! | 2 | bad arguments (clap's usage errors also exit 2) |
+//! | 3 | a file or folder could not be read or written |
+
+use std::process::ExitCode;
+
+use contextnet3d_core::Error;
+
+pub const DATA: u8 = 1;
+pub const USAGE: u8 = 2;
+pub const IO: u8 = 3;
+
+pub fn code_for(error: &Error) -> ExitCode {
+    ExitCode::from(match error {
+        Error::InvalidInput(_) => USAGE,
+        Error::Io { .. } => IO,
+        Error::Format { .. } => DATA,
+    })
+}

@@ -1,0 +1,529 @@
+//! Bulk preparation of an S3DIS tree, room by room, resumable.
+//!
+//! A run works one room at a time (each room's parsing and blocking are
+//! parallel inside), so memory is bounded by the largest room, not the
+//! dataset. Every output is written atomically ([`store::write_atomically`]);
+//! a rerun keeps each room whose output is complete and was made with the same
+//! parameters, and redoes damaged or stale ones. The CLI and the Python API
+//! both drive these functions and only add their progress bars.
+
+use std::path::{Path, PathBuf};
+
+use super::blocks::{room_blocks, BlockOptions, Blocks, CHANNELS};
+use super::room::{load_room, Action, BadLinePolicy, ReportEntry, Room};
+use super::store::{self, ArrayOut, Header};
+use crate::error::{Error, Result};
+
+/// Extension of a cached room written by `collect`.
+pub const ROOM_EXT: &str = "room";
+/// Extension of a block shard written by `split`.
+pub const BLOCKS_EXT: &str = "blocks";
+pub const MANIFEST: &str = "manifest.parquet";
+pub const REPORT: &str = "report.tsv";
+
+/// A room to prepare: a raw folder (`Area_N/<room>/Annotations`) or a cached
+/// room file (`Area_N/<room>.room`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RoomSource {
+    pub area: String,
+    pub name: String,
+    pub path: PathBuf,
+    pub cached: bool,
+}
+
+/// What a run did with a room.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Outcome {
+    /// Made from scratch.
+    Written,
+    /// Already complete with the same parameters; left as it was.
+    Skipped,
+    /// Made again because the existing output was damaged or stale (why).
+    Redone(String),
+}
+
+/// The result of preparing one room.
+#[derive(Debug, Clone)]
+pub struct RoomDone {
+    pub area: String,
+    pub name: String,
+    pub outcome: Outcome,
+    /// The output file, relative to the output folder.
+    pub output: PathBuf,
+    pub points: u64,
+    /// Block origins and point counts (empty for `collect`).
+    pub origins: Vec<[f64; 2]>,
+    pub counts: Vec<i64>,
+    pub report: Vec<ReportEntry>,
+}
+
+fn area_number(name: &str) -> Option<u32> {
+    name.strip_prefix("Area_")?.parse().ok()
+}
+
+fn sorted_children(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut children: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| !p.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.')))
+        .collect();
+    children.sort();
+    Ok(children)
+}
+
+/// The rooms under `input` in (area number, room name) order: `input` may be
+/// the dataset folder (holding `Area_N`), one `Area_N` folder, or an output
+/// of `collect` (holding `Area_N/<room>.room`). `areas` keeps only those area
+/// numbers (all when empty).
+pub fn find_rooms(input: &Path, areas: &[u32]) -> Result<Vec<RoomSource>> {
+    if !input.is_dir() {
+        return Err(Error::io(input, std::io::Error::new(std::io::ErrorKind::NotFound, "no such folder")));
+    }
+    let own_name = input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let area_dirs: Vec<PathBuf> = if area_number(&own_name).is_some() {
+        vec![input.to_path_buf()]
+    } else {
+        let mut dirs: Vec<PathBuf> = sorted_children(input)?
+            .into_iter()
+            .filter(|p| p.is_dir() && p.file_name().and_then(|n| area_number(&n.to_string_lossy())).is_some())
+            .collect();
+        dirs.sort_by_key(|p| p.file_name().and_then(|n| area_number(&n.to_string_lossy())));
+        dirs
+    };
+    let mut rooms = Vec::new();
+    for area_dir in area_dirs {
+        let area = area_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if !areas.is_empty() && !area_number(&area).is_some_and(|k| areas.contains(&k)) {
+            continue;
+        }
+        for child in sorted_children(&area_dir)? {
+            let file_name = child.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            if child.is_dir() && child.join("Annotations").is_dir() {
+                rooms.push(RoomSource { area: area.clone(), name: file_name, path: child, cached: false });
+            } else if child.is_file() && child.extension().is_some_and(|e| e == ROOM_EXT) {
+                let name = file_name.trim_end_matches(".room").to_string();
+                rooms.push(RoomSource { area: area.clone(), name, path: child, cached: true });
+            }
+        }
+    }
+    if rooms.is_empty() {
+        let which = if areas.is_empty() { String::new() } else { format!(" in areas {areas:?}") };
+        return Err(Error::invalid(format!(
+            "no S3DIS rooms{which} under {} (expected Area_N/<room>/Annotations/*.txt or Area_N/<room>.room)",
+            input.display()
+        )));
+    }
+    Ok(rooms)
+}
+
+// ---- Report entries as text (in file metadata and report.tsv). ----
+
+fn encode_entry(entry: &ReportEntry) -> String {
+    let clean = |s: &str| s.replace(['\t', '\n', '\r'], " ");
+    format!(
+        "{}\t{}\t{}\t{}\t{}",
+        clean(&entry.file.to_string_lossy()),
+        entry.line,
+        entry.action.as_str(),
+        clean(&entry.text),
+        clean(&entry.detail)
+    )
+}
+
+fn decode_entry(text: &str) -> Option<ReportEntry> {
+    let mut parts = text.splitn(5, '\t');
+    let file = PathBuf::from(parts.next()?);
+    let line = parts.next()?.parse().ok()?;
+    let action = match parts.next()? {
+        "repaired" => Action::Repaired,
+        "skipped" => Action::Skipped,
+        _ => return None,
+    };
+    Some(ReportEntry { file, line, action, text: parts.next()?.to_string(), detail: parts.next()?.to_string() })
+}
+
+fn report_of(header: &Header) -> Vec<ReportEntry> {
+    header.meta.iter().filter(|(k, _)| k == "report").filter_map(|(_, v)| decode_entry(v)).collect()
+}
+
+// ---- Cached rooms. ----
+
+/// Writes a room as a `.room` file (atomically).
+pub fn write_room_file(path: &Path, room: &Room, source: &Path) -> Result<()> {
+    let mut meta = vec![
+        ("area".to_string(), room.area.clone()),
+        ("name".to_string(), room.name.clone()),
+        ("offset".to_string(), format!("{:?} {:?} {:?}", room.offset[0], room.offset[1], room.offset[2])),
+        ("source".to_string(), source.to_string_lossy().into_owned()),
+    ];
+    meta.extend(room.report.iter().map(|r| ("report".to_string(), encode_entry(r))));
+    let n = room.len();
+    let arrays = [
+        ArrayOut { name: "xyz", dtype: "<f4", shape: vec![n, 3], bytes: store::f32_bytes(room.xyz.iter().flatten().copied()) },
+        ArrayOut { name: "rgb", dtype: "|u1", shape: vec![n, 3], bytes: room.rgb.iter().flatten().copied().collect() },
+        ArrayOut { name: "label", dtype: "|u1", shape: vec![n], bytes: room.label.clone() },
+    ];
+    store::write_file(path, "room", &meta, &arrays)
+}
+
+/// Reads a `.room` file back.
+pub fn read_room_file(path: &Path) -> Result<Room> {
+    let header = store::read_header(path, "room")?;
+    let array = |name: &str| {
+        header
+            .array(name)
+            .ok_or_else(|| Error::Format { path: path.into(), line: 0, message: format!("no array {name}") })
+            .and_then(|info| store::read_array(path, info))
+    };
+    let xyz = store::f32_values(&array("xyz")?);
+    let rgb = array("rgb")?;
+    let label = array("label")?;
+    let offset: Vec<f64> =
+        header.meta("offset").unwrap_or_default().split(' ').filter_map(|v| v.parse().ok()).collect();
+    if offset.len() != 3 || rgb.len() != xyz.len() || label.len() * 3 != xyz.len() {
+        return Err(Error::Format { path: path.into(), line: 0, message: "inconsistent room file".into() });
+    }
+    Ok(Room {
+        area: header.meta("area").unwrap_or_default().to_string(),
+        name: header.meta("name").unwrap_or_default().to_string(),
+        xyz: xyz.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect(),
+        offset: [offset[0], offset[1], offset[2]],
+        rgb: rgb.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        label,
+        report: report_of(&header),
+    })
+}
+
+/// The room of a source: parsed from the raw folder or read from its cache.
+pub fn load_source(source: &RoomSource, policy: BadLinePolicy) -> Result<Room> {
+    let mut room = if source.cached { read_room_file(&source.path)? } else { load_room(&source.path, policy)? };
+    room.area.clone_from(&source.area);
+    room.name.clone_from(&source.name);
+    Ok(room)
+}
+
+/// Where a room's output goes: `<out>/<area>/<room>.<ext>`.
+pub fn output_path(source: &RoomSource, ext: &str) -> PathBuf {
+    PathBuf::from(&source.area).join(format!("{}.{ext}", source.name))
+}
+
+/// The state of an existing output: usable header, or why it must be redone.
+fn existing(path: &Path, kind: &str) -> Result<Option<std::result::Result<Header, String>>> {
+    store::remove_stale_temporaries(path)?;
+    if !path.exists() {
+        return Ok(None);
+    }
+    Ok(Some(store::read_header(path, kind).map_err(|e| e.to_string())))
+}
+
+/// `collect`: caches one room as `<out>/<area>/<room>.room`.
+pub fn collect_room(source: &RoomSource, out: &Path, policy: BadLinePolicy) -> Result<RoomDone> {
+    let output = output_path(source, ROOM_EXT);
+    let path = out.join(&output);
+    let mut outcome = Outcome::Written;
+    match existing(&path, "room")? {
+        Some(Ok(header)) => {
+            let points = header.array("label").map_or(0, |a| a.shape[0] as u64);
+            return Ok(RoomDone {
+                area: source.area.clone(),
+                name: source.name.clone(),
+                outcome: Outcome::Skipped,
+                output,
+                points,
+                origins: Vec::new(),
+                counts: Vec::new(),
+                report: report_of(&header),
+            });
+        }
+        Some(Err(why)) => outcome = Outcome::Redone(why),
+        None => {}
+    }
+    if source.cached {
+        return Err(Error::invalid(format!("{} is already a cached room; collect reads raw folders", source.path.display())));
+    }
+    let room = load_source(source, policy)?;
+    write_room_file(&path, &room, &source.path)?;
+    Ok(RoomDone {
+        area: source.area.clone(),
+        name: source.name.clone(),
+        outcome,
+        output,
+        points: room.len() as u64,
+        origins: Vec::new(),
+        counts: Vec::new(),
+        report: room.report,
+    })
+}
+
+/// The parameters recorded in a shard, compared on rerun.
+fn parameters(options: &BlockOptions) -> Vec<(String, String)> {
+    vec![
+        ("block_size".into(), format!("{:?}", options.block_size)),
+        ("stride".into(), format!("{:?}", options.stride)),
+        ("num_point".into(), options.num_point.to_string()),
+        ("min_points".into(), options.min_points.to_string()),
+        ("sampling".into(), options.sampling.as_str().into()),
+        ("features".into(), options.features.as_str().into()),
+        ("seed".into(), options.seed.to_string()),
+    ]
+}
+
+/// Writes a room's blocks as a `.blocks` shard (atomically).
+pub fn write_shard(path: &Path, room: &Room, blocks: &Blocks, options: &BlockOptions, source: &Path) -> Result<()> {
+    let mut meta = vec![
+        ("area".to_string(), room.area.clone()),
+        ("name".to_string(), room.name.clone()),
+        ("points".to_string(), room.len().to_string()),
+        ("source".to_string(), source.to_string_lossy().into_owned()),
+    ];
+    meta.extend(parameters(options));
+    meta.extend(room.report.iter().map(|r| ("report".to_string(), encode_entry(r))));
+    let (b, n) = (blocks.len(), blocks.num_point);
+    let arrays = [
+        ArrayOut { name: "features", dtype: "<f4", shape: vec![b, n, CHANNELS], bytes: store::f32_bytes(blocks.features.iter().copied()) },
+        ArrayOut { name: "labels", dtype: "|u1", shape: vec![b, n], bytes: blocks.labels.clone() },
+        ArrayOut { name: "indices", dtype: "<i8", shape: vec![b, n], bytes: store::i64_bytes(blocks.indices.iter().copied()) },
+        ArrayOut { name: "origins", dtype: "<f8", shape: vec![b, 2], bytes: store::f64_bytes(blocks.origins.iter().flatten().copied()) },
+        ArrayOut { name: "counts", dtype: "<i8", shape: vec![b], bytes: store::i64_bytes(blocks.counts.iter().copied()) },
+    ];
+    store::write_file(path, "blocks", &meta, &arrays)
+}
+
+/// `split`: cuts one room into blocks, `<out>/<area>/<room>.blocks`.
+pub fn split_room(source: &RoomSource, out: &Path, options: &BlockOptions, policy: BadLinePolicy) -> Result<RoomDone> {
+    options.validate()?;
+    let output = output_path(source, BLOCKS_EXT);
+    let path = out.join(&output);
+    let mut outcome = Outcome::Written;
+    match existing(&path, "blocks")? {
+        Some(Ok(header)) => {
+            let same = parameters(options).iter().all(|(k, v)| header.meta(k) == Some(v.as_str()));
+            if same {
+                let origins_info = header.array("origins").cloned();
+                let counts_info = header.array("counts").cloned();
+                if let (Some(o), Some(c)) = (origins_info, counts_info) {
+                    let origins = store::f64_values(&store::read_array(&path, &o)?);
+                    return Ok(RoomDone {
+                        area: source.area.clone(),
+                        name: source.name.clone(),
+                        outcome: Outcome::Skipped,
+                        output,
+                        points: header.meta("points").and_then(|p| p.parse().ok()).unwrap_or(0),
+                        origins: origins.chunks_exact(2).map(|o| [o[0], o[1]]).collect(),
+                        counts: store::i64_values(&store::read_array(&path, &c)?),
+                        report: report_of(&header),
+                    });
+                }
+                outcome = Outcome::Redone("the shard lacks its block table".into());
+            } else {
+                outcome = Outcome::Redone("made with other parameters".into());
+            }
+        }
+        Some(Err(why)) => outcome = Outcome::Redone(why),
+        None => {}
+    }
+    let room = load_source(source, policy)?;
+    let blocks = room_blocks(&room.xyz, &room.rgb, &room.label, options)?;
+    write_shard(&path, &room, &blocks, options, &source.path)?;
+    Ok(RoomDone {
+        area: source.area.clone(),
+        name: source.name.clone(),
+        outcome,
+        output,
+        points: room.len() as u64,
+        origins: blocks.origins,
+        counts: blocks.counts,
+        report: room.report,
+    })
+}
+
+/// The manifest: one row per block.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Manifest {
+    pub area: Vec<String>,
+    pub room: Vec<String>,
+    pub x0: Vec<f64>,
+    pub y0: Vec<f64>,
+    pub n_points: Vec<i64>,
+    /// The shard file, relative to the output folder.
+    pub shard: Vec<String>,
+    /// The block's row in its shard.
+    pub row: Vec<i64>,
+}
+
+impl Manifest {
+    pub fn len(&self) -> usize {
+        self.row.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.row.is_empty()
+    }
+}
+
+/// The manifest of a split, rooms in the order given.
+pub fn manifest(rooms: &[RoomDone]) -> Manifest {
+    let mut m = Manifest::default();
+    for room in rooms {
+        let shard = room.output.to_string_lossy().replace('\\', "/");
+        for (row, (origin, &count)) in room.origins.iter().zip(&room.counts).enumerate() {
+            m.area.push(room.area.clone());
+            m.room.push(room.name.clone());
+            m.x0.push(origin[0]);
+            m.y0.push(origin[1]);
+            m.n_points.push(count);
+            m.shard.push(shard.clone());
+            m.row.push(row as i64);
+        }
+    }
+    m
+}
+
+/// A TSV field, quoted the way CSV readers (polars, pandas) expect.
+fn tsv_field(text: &str) -> String {
+    if text.contains(['\t', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_string()
+    }
+}
+
+/// Writes `report.tsv` (atomically): one row per repaired or skipped line,
+/// columns area, room, file, line, action, text, detail.
+pub fn write_report(path: &Path, rooms: &[RoomDone]) -> Result<()> {
+    store::write_atomically(path, |out| {
+        writeln!(out, "area\troom\tfile\tline\taction\ttext\tdetail")?;
+        for room in rooms {
+            for e in &room.report {
+                writeln!(
+                    out,
+                    "{}\t{}\t{}\t{}\t{}\t{}\t{}",
+                    tsv_field(&room.area),
+                    tsv_field(&room.name),
+                    tsv_field(&e.file.to_string_lossy()),
+                    e.line,
+                    e.action.as_str(),
+                    tsv_field(&e.text),
+                    tsv_field(&e.detail)
+                )?;
+            }
+        }
+        Ok(())
+    })
+}
+
+
+/// Totals of a run, for the summary line.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Summary {
+    pub rooms: usize,
+    pub written: usize,
+    pub skipped: usize,
+    pub redone: usize,
+    pub points: u64,
+    pub blocks: usize,
+    pub repaired_lines: usize,
+    pub skipped_lines: usize,
+}
+
+pub fn summarize(rooms: &[RoomDone]) -> Summary {
+    let mut s = Summary { rooms: rooms.len(), ..Summary::default() };
+    for room in rooms {
+        match room.outcome {
+            Outcome::Written => s.written += 1,
+            Outcome::Skipped => s.skipped += 1,
+            Outcome::Redone(_) => s.redone += 1,
+        }
+        s.points += room.points;
+        s.blocks += room.counts.len();
+        s.repaired_lines += room.report.iter().filter(|r| r.action == Action::Repaired).count();
+        s.skipped_lines += room.report.iter().filter(|r| r.action == Action::Skipped).count();
+    }
+    s
+}
+
+/// Point counts per class of a set of rooms (for `stats`).
+pub fn class_histogram(label: &[u8]) -> [u64; 13] {
+    let mut counts = [0u64; 13];
+    for &l in label {
+        counts[(l as usize).min(12)] += 1;
+    }
+    counts
+}
+
+/// Totals of one area, for `stats`.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct AreaStats {
+    pub area: String,
+    pub rooms: usize,
+    /// Points of the rooms (before blocking).
+    pub points: u64,
+    /// Blocks, when the folder holds shards.
+    pub blocks: Option<usize>,
+    /// Points per class: of the rooms, or of the sampled block points.
+    pub class_points: [u64; 13],
+}
+
+/// The block shards under an output of `split`, in (area, room) order.
+pub fn find_shards(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
+    let mut shards = Vec::new();
+    for area_dir in sorted_children(dir)? {
+        let area = area_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if !area_dir.is_dir() || area_number(&area).is_none() {
+            continue;
+        }
+        for child in sorted_children(&area_dir)? {
+            if child.extension().is_some_and(|e| e == BLOCKS_EXT) {
+                shards.push((area.clone(), child));
+            }
+        }
+    }
+    shards.sort_by_key(|(area, path)| (area_number(area), path.clone()));
+    Ok(shards)
+}
+
+/// Per-area totals of a raw tree, a `collect` output or a `split` output.
+/// `progress` is called once per room or shard with its name.
+pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)) -> Result<Vec<AreaStats>> {
+    let mut areas: Vec<AreaStats> = Vec::new();
+    let entry = |areas: &mut Vec<AreaStats>, area: &str| -> usize {
+        if areas.last().is_none_or(|a| a.area != area) {
+            areas.push(AreaStats { area: area.to_string(), ..AreaStats::default() });
+        }
+        areas.len() - 1
+    };
+    let shards = if input.is_dir() { find_shards(input)? } else { Vec::new() };
+    if !shards.is_empty() {
+        for (area, path) in shards {
+            progress(&path.to_string_lossy());
+            let header = store::read_header(&path, "blocks")?;
+            let k = entry(&mut areas, &area);
+            let labels = header.array("labels").cloned().ok_or_else(|| Error::Format {
+                path: path.clone(),
+                line: 0,
+                message: "no labels array".into(),
+            })?;
+            let histogram = class_histogram(&store::read_array(&path, &labels)?);
+            let a = &mut areas[k];
+            a.rooms += 1;
+            a.points += header.meta("points").and_then(|p| p.parse::<u64>().ok()).unwrap_or(0);
+            *a.blocks.get_or_insert(0) += labels.shape.first().copied().unwrap_or(0);
+            for (total, count) in a.class_points.iter_mut().zip(histogram) {
+                *total += count;
+            }
+        }
+        return Ok(areas);
+    }
+    for source in find_rooms(input, &[])? {
+        progress(&format!("{}/{}", source.area, source.name));
+        let room = load_source(&source, policy)?;
+        let k = entry(&mut areas, &source.area);
+        let a = &mut areas[k];
+        a.rooms += 1;
+        a.points += room.len() as u64;
+        for (total, count) in a.class_points.iter_mut().zip(class_histogram(&room.label)) {
+            *total += count;
+        }
+    }
+    Ok(areas)
+}
