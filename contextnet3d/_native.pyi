@@ -64,3 +64,29 @@ def room_blocks(
     npt.NDArray[np.int64],
 ]:
     """(features (B, N, 9), labels (B, N), indices (B, N), origins (B, 2), counts (B,))."""
+
+def find_rooms(input: str, *, areas: list[int] = ...) -> list[tuple[str, str, str, bool]]:
+    """(area, name, path, cached) of every room under a raw tree, an Area folder or a collect output."""
+
+def collect_room(
+    room: tuple[str, str, str, bool], out: str, *, on_bad_line: str = "error"
+) -> dict[str, Any]:
+    """Caches one room as out/<area>/<room>.room; the outcome as a dict."""
+
+def split_room(
+    room: tuple[str, str, str, bool],
+    out: str,
+    *,
+    block_size: float,
+    stride: float,
+    num_point: int,
+    min_points: int,
+    sampling: str,
+    features: str,
+    seed: int,
+    on_bad_line: str = "error",
+) -> dict[str, Any]:
+    """Cuts one room into out/<area>/<room>.blocks; the outcome as a dict."""
+
+def read_room_file(path: str) -> dict[str, Any]:
+    """Fields of a cached .room file (as load_room)."""

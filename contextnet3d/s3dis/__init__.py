@@ -3,17 +3,42 @@
 - :func:`load_room` reads a raw room folder (parallel, repairing the known
   faults of real copies, reporting every repair);
 - :func:`room_blocks` cuts a room into PointNet-style blocks whose points map
-  back to the room's points.
+  back to the room's points;
+- :func:`prepare` / :func:`collect` prepare a whole tree (resumable, atomic
+  writes, a Parquet manifest), over the same Rust code as the
+  ``contextnet3d-blocks`` CLI;
+- :func:`export_hdf5` / :func:`import_hdf5` convert to and from PointNet's
+  HDF5 layout (h5py, the ``hdf5`` extra).
 """
 
 from contextnet3d.s3dis.blocks import Blocks, room_blocks
+from contextnet3d.s3dis.hdf5 import HDF5Blocks, export_hdf5, import_hdf5
+from contextnet3d.s3dis.prepare import (
+    Preparation,
+    PreparedBlocks,
+    collect,
+    load_manifest,
+    prepare,
+    read_room_file,
+    read_shard,
+)
 from contextnet3d.s3dis.room import CLASSES, ReportEntry, Room, load_room
 
 __all__ = [
     "CLASSES",
     "Blocks",
+    "HDF5Blocks",
+    "Preparation",
+    "PreparedBlocks",
     "ReportEntry",
     "Room",
+    "collect",
+    "export_hdf5",
+    "import_hdf5",
+    "load_manifest",
     "load_room",
+    "prepare",
+    "read_room_file",
+    "read_shard",
     "room_blocks",
 ]

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone, RoomSource};
 use contextnet3d_core::s3dis::{self, BadLinePolicy, BlockOptions, Blocks, ReportEntry, Room};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyUntypedArrayMethods};
@@ -122,7 +123,97 @@ fn room_blocks<'py>(
     Ok(blocks_tuple(py, blocks))
 }
 
+/// A room to prepare, as Python sees it: (area, name, path, cached).
+type SourceTuple = (String, String, PathBuf, bool);
+
+fn source(tuple: SourceTuple) -> RoomSource {
+    let (area, name, path, cached) = tuple;
+    RoomSource { area, name, path, cached }
+}
+
+/// The rooms under a raw tree, an Area folder or a collect output, in
+/// (area number, room name) order, as (area, name, path, cached) tuples.
+#[pyfunction]
+#[pyo3(signature = (input, *, areas = Vec::new()))]
+fn find_rooms(py: Python<'_>, input: PathBuf, areas: Vec<u32>) -> PyResult<Vec<SourceTuple>> {
+    let rooms = py.detach(|| prepare::find_rooms(&input, &areas)).into_py_result()?;
+    Ok(rooms.into_iter().map(|r| (r.area, r.name, r.path, r.cached)).collect())
+}
+
+fn done_dict(py: Python<'_>, done: RoomDone) -> PyResult<Bound<'_, PyDict>> {
+    let dict = PyDict::new(py);
+    let (outcome, reason) = match done.outcome {
+        Outcome::Written => ("written", None),
+        Outcome::Skipped => ("skipped", None),
+        Outcome::Redone(why) => ("redone", Some(why)),
+    };
+    dict.set_item("area", done.area)?;
+    dict.set_item("name", done.name)?;
+    dict.set_item("outcome", outcome)?;
+    dict.set_item("reason", reason)?;
+    dict.set_item("output", done.output.to_string_lossy().replace('\\', "/"))?;
+    dict.set_item("points", done.points)?;
+    dict.set_item("origins", rows(done.origins).into_pyarray(py))?;
+    dict.set_item("counts", Array1::from(done.counts).into_pyarray(py))?;
+    dict.set_item("report", report_rows(done.report))?;
+    Ok(dict)
+}
+
+/// Caches one room as `<out>/<area>/<room>.room` (skipped when complete).
+#[pyfunction]
+#[pyo3(signature = (room, out, *, on_bad_line = "error"))]
+fn collect_room<'py>(py: Python<'py>, room: SourceTuple, out: PathBuf, on_bad_line: &str) -> PyResult<Bound<'py, PyDict>> {
+    let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
+    let room = source(room);
+    let done = py.detach(|| prepare::collect_room(&room, &out, policy)).into_py_result()?;
+    done_dict(py, done)
+}
+
+/// Cuts one room into `<out>/<area>/<room>.blocks` (skipped when complete
+/// with the same parameters, redone when damaged or stale).
+#[pyfunction]
+#[pyo3(signature = (room, out, *, block_size, stride, num_point, min_points, sampling, features, seed, on_bad_line = "error"))]
+#[allow(clippy::too_many_arguments)]
+fn split_room<'py>(
+    py: Python<'py>,
+    room: SourceTuple,
+    out: PathBuf,
+    block_size: f64,
+    stride: f64,
+    num_point: usize,
+    min_points: usize,
+    sampling: &str,
+    features: &str,
+    seed: u64,
+    on_bad_line: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let options = BlockOptions {
+        block_size,
+        stride,
+        num_point,
+        min_points,
+        sampling: sampling.parse().into_py_result()?,
+        features: features.parse().into_py_result()?,
+        seed,
+    };
+    let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
+    let room = source(room);
+    let done = py.detach(|| prepare::split_room(&room, &out, &options, policy)).into_py_result()?;
+    done_dict(py, done)
+}
+
+/// Reads a cached `.room` file back (the fields of a `Room`).
+#[pyfunction]
+fn read_room_file<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let room = py.detach(|| prepare::read_room_file(&path)).into_py_result()?;
+    room_dict(py, room)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_room, m)?)?;
-    m.add_function(wrap_pyfunction!(room_blocks, m)?)
+    m.add_function(wrap_pyfunction!(room_blocks, m)?)?;
+    m.add_function(wrap_pyfunction!(find_rooms, m)?)?;
+    m.add_function(wrap_pyfunction!(collect_room, m)?)?;
+    m.add_function(wrap_pyfunction!(split_room, m)?)?;
+    m.add_function(wrap_pyfunction!(read_room_file, m)?)
 }

@@ -1,0 +1,92 @@
+"""``contextnet3d prepare s3dis RAW OUT``: the same preparation as
+``contextnet3d-blocks split`` (the same Rust code), from Python, with a tqdm
+progress bar; optionally PointNet's HDF5 layout as well."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from contextnet3d import DataFormatError, set_num_threads
+
+EXIT_DATA, EXIT_USAGE, EXIT_IO = 1, 2, 3
+
+
+def _areas(text: str) -> list[int]:
+    try:
+        return [int(a) for a in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a list of area numbers (use e.g. 1,2,5)") from None
+
+
+def register(datasets: Any) -> None:
+    p = datasets.add_parser(
+        "s3dis",
+        help="S3DIS rooms to training blocks (+ manifest.parquet)",
+        description="Cut every S3DIS room into blocks: OUT/Area_N/<room>.blocks, "
+        "OUT/manifest.parquet (one row per block) and OUT/report.tsv (every repaired or skipped line). "
+        "Reruns keep rooms already done.",
+    )
+    p.add_argument("raw", help="the raw dataset (folder of Area_N), one Area_N folder, or a collect output")
+    p.add_argument("out", help="output folder")
+    p.add_argument("--block-size", type=float, default=1.0, help="block side in metres (default 1.0)")
+    p.add_argument("--stride", type=float, default=1.0, help="grid step in metres (default 1.0; PointNet's release used 0.5)")
+    p.add_argument("--num-point", type=int, default=4096, help="points per block (default 4096)")
+    p.add_argument("--min-points", type=int, default=100, help="drop blocks with fewer points (default 100)")
+    p.add_argument("--sampling", choices=["no-replacement", "pointnet"], default="no-replacement")
+    p.add_argument("--features", choices=["pointnet", "centered"], default="pointnet")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--areas", type=_areas, default=None, help="only these areas, e.g. 1,2,5")
+    p.add_argument("--on-bad-line", choices=["error", "skip"], default="error",
+                   help="lines no repair makes valid: fail the room (default) or skip them")  # fmt: skip
+    p.add_argument("--collect", action="store_true",
+                   help="only parse rooms into OUT/Area_N/<room>.room (memory-mappable), no blocks")  # fmt: skip
+    p.add_argument("--hdf5", metavar="DIR", help="also export PointNet's HDF5 layout to DIR (needs h5py)")
+    p.add_argument("--threads", type=int, help="worker threads (default: every core)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from contextnet3d.s3dis import collect, export_hdf5, prepare
+
+    try:
+        if args.threads is not None:
+            set_num_threads(args.threads)
+        if args.collect:
+            result = collect(args.raw, args.out, areas=args.areas, on_bad_line=args.on_bad_line,
+                             progress=not args.quiet, raise_on_failure=False)  # fmt: skip
+        else:
+            result = prepare(
+                args.raw, args.out,
+                block_size=args.block_size, stride=args.stride, num_point=args.num_point,
+                min_points=args.min_points, sampling=args.sampling, features=args.features,
+                seed=args.seed, areas=args.areas, on_bad_line=args.on_bad_line,
+                progress=not args.quiet, raise_on_failure=False,
+            )  # fmt: skip
+        print(("collect: " if args.collect else "split: ") + result.summary())
+        for entry in result.report[:5]:
+            print(f"  {entry.file}:{entry.line}: {entry.action}: {entry.text} ({entry.detail})")
+        if result.failures:
+            print(f"{len(result.failures)} rooms failed:", file=sys.stderr)
+            for room, error in result.failures:
+                print(f"  {room}: {error}", file=sys.stderr)
+            if all(isinstance(e, DataFormatError) for _, e in result.failures):
+                print("rerun with --on-bad-line skip to drop lines that cannot be repaired "
+                      "(finished rooms are kept)", file=sys.stderr)  # fmt: skip
+                return EXIT_DATA
+            return EXIT_IO if any(isinstance(e, OSError) for _, e in result.failures) else EXIT_USAGE
+        if args.hdf5 and not args.collect:
+            paths = export_hdf5(args.out, args.hdf5)
+            print(f"hdf5: {len(paths)} files in {args.hdf5}")
+    except DataFormatError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_DATA
+    except OSError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_IO
+    except (ValueError, ImportError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    return 0

@@ -1,0 +1,270 @@
+"""Bulk preparation of S3DIS from Python: the same Rust code as the
+``contextnet3d-blocks`` CLI, driven room by room with a tqdm progress bar;
+the manifest is written and read with polars."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+import polars as pl
+from tqdm.auto import tqdm
+
+from contextnet3d import DataFormatError, _native
+from contextnet3d.s3dis.blocks import Blocks, Features, Sampling
+from contextnet3d.s3dis.room import ReportEntry, Room
+from contextnet3d.s3dis.store import read_container
+
+MANIFEST = "manifest.parquet"
+REPORT = "report.tsv"
+
+#: Columns of ``manifest.parquet``: one row per block.
+MANIFEST_SCHEMA = {
+    "area": pl.Utf8,
+    "room": pl.Utf8,
+    "x0": pl.Float64,
+    "y0": pl.Float64,
+    "n_points": pl.Int64,
+    "shard": pl.Utf8,
+    "row": pl.Int64,
+}
+REPORT_SCHEMA = {
+    "area": pl.Utf8,
+    "room": pl.Utf8,
+    "file": pl.Utf8,
+    "line": pl.Int64,
+    "action": pl.Utf8,
+    "text": pl.Utf8,
+    "detail": pl.Utf8,
+}
+
+
+@dataclass
+class Preparation:
+    """What a run did.
+
+    Attributes:
+        out: the output folder.
+        rooms: one dict per room prepared (area, name, outcome ``"written"`` /
+            ``"skipped"`` / ``"redone"``, reason, output, points, origins,
+            counts, report).
+        failures: (``"Area_N/room"``, error) for rooms that failed.
+        manifest: one row per block (empty for ``collect``).
+    """
+
+    out: Path
+    rooms: list[dict[str, Any]] = field(default_factory=list)
+    failures: list[tuple[str, Exception]] = field(default_factory=list)
+    manifest: pl.DataFrame = field(default_factory=lambda: pl.DataFrame(schema=MANIFEST_SCHEMA))
+
+    @property
+    def report(self) -> list[ReportEntry]:
+        return [ReportEntry(*entry) for room in self.rooms for entry in room["report"]]
+
+    def summary(self) -> str:
+        outcomes = [room["outcome"] for room in self.rooms]
+        report = self.report
+        text = (
+            f"{len(self.rooms)} rooms ({outcomes.count('written')} written, "
+            f"{outcomes.count('skipped')} already done, {outcomes.count('redone')} redone), "
+            f"{sum(room['points'] for room in self.rooms)} points, {self.manifest.height} blocks"
+        )
+        if report:
+            repaired = sum(entry.action == "repaired" for entry in report)
+            text += f"; {repaired} lines repaired, {len(report) - repaired} skipped (see {self.out / REPORT})"
+        return text
+
+
+def _write_atomically(path: Path, write: Callable[[Path], None]) -> None:
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        write(temporary)
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
+
+
+def _write_report(out: Path, rooms: list[dict[str, Any]]) -> None:
+    rows = [(room["area"], room["name"], *entry) for room in rooms for entry in room["report"]]
+    frame = pl.DataFrame(rows, schema=REPORT_SCHEMA, orient="row")
+    _write_atomically(out / REPORT, lambda p: frame.write_csv(p, separator="\t"))
+
+
+def _manifest(rooms: list[dict[str, Any]]) -> pl.DataFrame:
+    frames = [
+        pl.DataFrame(
+            {
+                "area": [room["area"]] * len(room["counts"]),
+                "room": [room["name"]] * len(room["counts"]),
+                "x0": room["origins"][:, 0],
+                "y0": room["origins"][:, 1],
+                "n_points": room["counts"],
+                "shard": [room["output"]] * len(room["counts"]),
+                "row": np.arange(len(room["counts"]), dtype=np.int64),
+            },
+            schema=MANIFEST_SCHEMA,
+        )
+        for room in rooms
+    ]
+    return pl.concat(frames) if frames else pl.DataFrame(schema=MANIFEST_SCHEMA)
+
+
+def _run(
+    raw: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    areas: Sequence[int] | None,
+    progress: bool,
+    work: Callable[[tuple[str, str, str, bool], str], dict[str, Any]],
+    description: str,
+) -> Preparation:
+    out_path = Path(out)
+    out_path.mkdir(parents=True, exist_ok=True)
+    sources = _native.find_rooms(os.fspath(raw), areas=list(areas or []))
+    result = Preparation(out=out_path)
+    bar = tqdm(sources, unit="room", desc=description, disable=not progress)
+    for source in bar:
+        bar.set_postfix_str(f"{source[0]}/{source[1]}")
+        try:
+            done = work(source, os.fspath(out_path))
+        except (DataFormatError, OSError) as error:
+            result.failures.append((f"{source[0]}/{source[1]}", error))
+            continue
+        if done["outcome"] == "redone":
+            bar.write(f"{done['area']}/{done['name']}: redone ({done['reason']})")
+        result.rooms.append(done)
+    _write_report(out_path, result.rooms)
+    return result
+
+
+def _raise_failures(result: Preparation) -> None:
+    if not result.failures:
+        return
+    listing = "; ".join(f"{room}: {error}" for room, error in result.failures)
+    hint = " (rerun with on_bad_line='skip' to drop lines that cannot be repaired; finished rooms are kept)"
+    first = result.failures[0][1]
+    kind = type(first) if isinstance(first, (DataFormatError, FileNotFoundError, OSError)) else ValueError
+    raise kind(f"{len(result.failures)} rooms failed: {listing}{hint}")
+
+
+def prepare(
+    raw: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    block_size: float = 1.0,
+    stride: float = 1.0,
+    num_point: int = 4096,
+    min_points: int = 100,
+    sampling: Sampling = "no-replacement",
+    features: Features = "pointnet",
+    seed: int = 0,
+    areas: Sequence[int] | None = None,
+    on_bad_line: Literal["error", "skip"] = "error",
+    progress: bool = True,
+    raise_on_failure: bool = True,
+) -> Preparation:
+    """Cuts every room under ``raw`` into blocks: ``out/Area_N/<room>.blocks``
+    (one shard per room), ``out/manifest.parquet`` (one row per block: area,
+    room, x0, y0, n_points, shard, row) and ``out/report.tsv`` (every repaired
+    or skipped line).
+
+    ``raw`` is the dataset folder (holding ``Area_N``), one ``Area_N`` folder,
+    or an output of :func:`collect`. Rooms run one at a time (each in parallel
+    inside), so memory is bounded by the largest room. Every file is written
+    under a temporary name and renamed; a rerun keeps rooms already done with
+    the same parameters and redoes damaged or stale ones.
+
+    A room that fails does not stop the others; with ``raise_on_failure`` the
+    failures are raised together at the end (after the manifest of the rooms
+    that succeeded is written). Block parameters are those of
+    :func:`contextnet3d.s3dis.room_blocks`.
+    """
+
+    def work(source: tuple[str, str, str, bool], out_dir: str) -> dict[str, Any]:
+        return _native.split_room(
+            source, out_dir,
+            block_size=block_size, stride=stride, num_point=num_point, min_points=min_points,
+            sampling=sampling, features=features, seed=seed, on_bad_line=on_bad_line,
+        )  # fmt: skip
+
+    result = _run(raw, out, areas, progress, work, "split")
+    result.manifest = _manifest(result.rooms)
+    _write_atomically(result.out / MANIFEST, lambda p: result.manifest.write_parquet(p))
+    if raise_on_failure:
+        _raise_failures(result)
+    return result
+
+
+def collect(
+    raw: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    areas: Sequence[int] | None = None,
+    on_bad_line: Literal["error", "skip"] = "error",
+    progress: bool = True,
+    raise_on_failure: bool = True,
+) -> Preparation:
+    """Parses every raw room once into ``out/Area_N/<room>.room``, binary and
+    memory-mappable (:func:`read_room_file`); :func:`prepare` accepts ``out``
+    as its input. Resumable like :func:`prepare`."""
+
+    def work(source: tuple[str, str, str, bool], out_dir: str) -> dict[str, Any]:
+        return _native.collect_room(source, out_dir, on_bad_line=on_bad_line)
+
+    result = _run(raw, out, areas, progress, work, "collect")
+    if raise_on_failure:
+        _raise_failures(result)
+    return result
+
+
+def read_room_file(path: str | os.PathLike[str]) -> Room:
+    """A room cached by :func:`collect` (read by the Rust core, not mapped)."""
+    fields = _native.read_room_file(os.fspath(path))
+    report = [ReportEntry(*entry) for entry in fields.pop("report")]
+    return Room(report=report, **fields)
+
+
+def read_shard(path: str | os.PathLike[str]) -> Blocks:
+    """The blocks of one ``.blocks`` shard, memory-mapped (read-only)."""
+    arrays, _ = read_container(path, "blocks")
+    return Blocks(
+        features=arrays["features"], labels=arrays["labels"], indices=arrays["indices"],
+        origins=arrays["origins"], counts=arrays["counts"],
+    )  # fmt: skip
+
+
+def load_manifest(out: str | os.PathLike[str]) -> pl.DataFrame:
+    """``out/manifest.parquet`` as a polars DataFrame."""
+    return pl.read_parquet(Path(out) / MANIFEST)
+
+
+class PreparedBlocks:
+    """The blocks of a prepared folder, indexed by manifest row; shards are
+    memory-mapped on first use, so a training loader touches only what it reads.
+
+    ``blocks[i]`` is ``(features float32 (num_point, 9), labels uint8 (num_point,))``.
+    """
+
+    def __init__(self, out: str | os.PathLike[str], manifest: pl.DataFrame | None = None) -> None:
+        self.out = Path(out)
+        self.manifest = load_manifest(out) if manifest is None else manifest
+        self._shards: dict[str, Blocks] = {}
+        self._shard = self.manifest["shard"].to_list()
+        self._row = self.manifest["row"].to_numpy()
+
+    def __len__(self) -> int:
+        return self.manifest.height
+
+    def shard(self, name: str) -> Blocks:
+        if name not in self._shards:
+            self._shards[name] = read_shard(self.out / name)
+        return self._shards[name]
+
+    def __getitem__(self, i: int) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8]]:
+        blocks = self.shard(self._shard[i])
+        row = int(self._row[i])
+        return np.asarray(blocks.features[row]), np.asarray(blocks.labels[row])
