@@ -163,6 +163,81 @@ pub fn parse_line(line: &[u8]) -> Result<Point, LineFault> {
     Ok(Point { xyz, rgb })
 }
 
+/// The hot path: parses the plain line that starts at `start` in one scan
+/// and returns the point and the start of the next line. Only the common
+/// form is accepted here (fields of `[-]digits[.digits]`, integer colours or
+/// `106.000`, spaces or tabs, optional `\r`); anything else returns `None`
+/// and the caller takes the general path ([`parse_line`], [`repair_line`]),
+/// which gives the same value for every line this accepts.
+#[inline]
+pub fn parse_plain_line(bytes: &[u8], start: usize) -> Option<(Point, usize)> {
+    let length = bytes.len();
+    let mut at = start;
+    let mut values = [0.0f64; 6];
+    for (field, value) in values.iter_mut().enumerate() {
+        while at < length && (bytes[at] == b' ' || bytes[at] == b'\t') {
+            at += 1;
+        }
+        let negative = at < length && bytes[at] == b'-';
+        if negative {
+            if field >= 3 {
+                return None;
+            }
+            at += 1;
+        }
+        let first = at;
+        let mut mantissa = 0u64;
+        while at < length {
+            let digit = bytes[at].wrapping_sub(b'0');
+            if digit >= 10 {
+                break;
+            }
+            mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(digit));
+            at += 1;
+        }
+        let mut digits = at - first;
+        let mut fraction = 0usize;
+        if at < length && bytes[at] == b'.' {
+            at += 1;
+            let point = at;
+            while at < length {
+                let digit = bytes[at].wrapping_sub(b'0');
+                if digit >= 10 {
+                    break;
+                }
+                if field >= 3 && digit != 0 {
+                    return None; // a fractional colour: refused by the general path
+                }
+                mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(digit));
+                at += 1;
+            }
+            fraction = at - point;
+            digits += fraction;
+        }
+        if digits == 0 || digits > 15 {
+            return None;
+        }
+        if at < length && !matches!(bytes[at], b' ' | b'\t' | b'\r' | b'\n') {
+            return None;
+        }
+        let magnitude = mantissa as f64 / POW10[fraction];
+        *value = if negative { -magnitude } else { magnitude };
+    }
+    while at < length && matches!(bytes[at], b' ' | b'\t' | b'\r') {
+        at += 1;
+    }
+    let next = if at == length {
+        at
+    } else if bytes[at] == b'\n' {
+        at + 1
+    } else {
+        return None; // a seventh field, or stray bytes
+    };
+    let channel = |v: f64| (v <= 255.0).then_some(v as u8);
+    let rgb = [channel(values[3])?, channel(values[4])?, channel(values[5])?];
+    Some((Point { xyz: [values[0], values[1], values[2]], rgb }, next))
+}
+
 /// The outcome of trying to repair a line that did not parse.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Repair {
@@ -282,6 +357,30 @@ mod tests {
             let want: f64 = text.parse().unwrap();
             assert_eq!(parse_number(text.as_bytes()).unwrap().to_bits(), want.to_bits(), "{text}");
         }
+    }
+
+    #[test]
+    fn the_plain_fast_path_agrees_with_the_general_parser() {
+        let lines: &[&[u8]] = &[
+            b"-15.609 39.505 2.214 71 64 54\n",
+            b"1.0\t2.0 3.0 106.000000 7 255.0  \r\n",
+            b"0 0 0 0 0 0",
+            b"-0.5 .5 5. 1 2 3\n",
+            b"123456789012.3456 1 2 3 4 5\n",
+        ];
+        for &line in lines {
+            let general = parse_line(line.strip_suffix(b"\n").unwrap_or(line)).unwrap();
+            if let Some((point, next)) = parse_plain_line(line, 0) {
+                assert_eq!(point, general, "{}", escape(line));
+                assert_eq!(next, line.len());
+            }
+        }
+        for bad in [&b"1 2 3 4 5\n"[..], b"1 2 3 4 5 6 7\n", b"1 2 3 256 5 6\n", b"1 2 3 4.5 5 6\n", b"1 2\x003 4 5 6\n", b"\n"] {
+            assert!(parse_plain_line(bad, 0).is_none(), "{}", escape(bad));
+        }
+        let two = b"1 2 3 4 5 6\n7 8 9 10 11 12\n";
+        let (_, next) = parse_plain_line(two, 0).unwrap();
+        assert_eq!(parse_plain_line(two, next).unwrap().0.rgb, [10, 11, 12]);
     }
 
     #[test]

@@ -173,6 +173,12 @@ fn parse_chunk(bytes: &[u8], policy: BadLinePolicy) -> ChunkResult {
     let mut lines = 0u64;
     let mut start = 0usize;
     while start < bytes.len() {
+        if let Some((point, next)) = parse::parse_plain_line(bytes, start) {
+            points.push(point);
+            lines += 1;
+            start = next;
+            continue;
+        }
         let end = memchr::memchr(b'\n', &bytes[start..]).map_or(bytes.len(), |k| start + k);
         let line = &bytes[start..end];
         lines += 1;
@@ -200,8 +206,16 @@ fn parse_chunk(bytes: &[u8], policy: BadLinePolicy) -> ChunkResult {
 
 /// Parses one annotation file into `points`, adding to `report`.
 struct FileResult {
-    points: Vec<Point>,
+    /// The points of each chunk, in file order (not concatenated: the final
+    /// arrays are filled from them in parallel).
+    chunks: Vec<Vec<Point>>,
     report: Vec<ReportEntry>,
+}
+
+impl FileResult {
+    fn len(&self) -> usize {
+        self.chunks.iter().map(Vec::len).sum()
+    }
 }
 
 fn read_file(path: &Path) -> Result<Vec<u8>> {
@@ -232,7 +246,7 @@ pub fn load_room(room_dir: &Path, policy: BadLinePolicy) -> Result<Room> {
     .into_iter()
     .collect::<Result<_>>()?;
 
-    let total: usize = per_file.iter().map(|f| f.points.len()).sum();
+    let total: usize = per_file.iter().map(FileResult::len).sum();
     if total == 0 {
         return Err(Error::Format {
             path: room_dir.join("Annotations"),
@@ -240,33 +254,52 @@ pub fn load_room(room_dir: &Path, policy: BadLinePolicy) -> Result<Room> {
             message: "the room holds no points".into(),
         });
     }
-    let mut offset = [f64::INFINITY; 3];
-    for point in per_file.iter().flat_map(|f| &f.points) {
-        for axis in 0..3 {
-            offset[axis] = offset[axis].min(point.xyz[axis]);
+    // Every chunk's slice of the final arrays, so they fill in parallel.
+    let pieces: Vec<(&[Point], u8)> = per_file
+        .iter()
+        .zip(&files)
+        .flat_map(|(file, (_, label))| file.chunks.iter().map(move |c| (c.as_slice(), *label)))
+        .collect();
+    let offset = parallel::install(|| {
+        pieces
+            .par_iter()
+            .map(|(points, _)| {
+                points.iter().fold([f64::INFINITY; 3], |m, p| {
+                    [m[0].min(p.xyz[0]), m[1].min(p.xyz[1]), m[2].min(p.xyz[2])]
+                })
+            })
+            .reduce(|| [f64::INFINITY; 3], |a, b| [a[0].min(b[0]), a[1].min(b[1]), a[2].min(b[2])])
+    })?;
+    let mut xyz = vec![[0f32; 3]; total];
+    let mut rgb = vec![[0u8; 3]; total];
+    let mut label = vec![0u8; total];
+    {
+        let mut jobs = Vec::with_capacity(pieces.len());
+        let (mut xyz_rest, mut rgb_rest, mut label_rest) = (&mut xyz[..], &mut rgb[..], &mut label[..]);
+        for &(points, class) in &pieces {
+            let n = points.len();
+            let (x, xr) = std::mem::take(&mut xyz_rest).split_at_mut(n);
+            let (c, cr) = std::mem::take(&mut rgb_rest).split_at_mut(n);
+            let (l, lr) = std::mem::take(&mut label_rest).split_at_mut(n);
+            (xyz_rest, rgb_rest, label_rest) = (xr, cr, lr);
+            jobs.push((points, class, x, c, l));
         }
+        parallel::install(|| {
+            jobs.into_par_iter().for_each(|(points, class, x, c, l)| {
+                for ((p, xo), co) in points.iter().zip(x.iter_mut()).zip(c.iter_mut()) {
+                    *xo = [
+                        (p.xyz[0] - offset[0]) as f32,
+                        (p.xyz[1] - offset[1]) as f32,
+                        (p.xyz[2] - offset[2]) as f32,
+                    ];
+                    *co = p.rgb;
+                }
+                l.fill(class);
+            })
+        })?;
     }
-    let mut room = Room {
-        area,
-        name,
-        offset,
-        xyz: Vec::with_capacity(total),
-        rgb: Vec::with_capacity(total),
-        label: Vec::with_capacity(total),
-        report: Vec::new(),
-    };
-    for (file, (_, label)) in per_file.into_iter().zip(&files) {
-        room.xyz.extend(file.points.iter().map(|p| {
-            [
-                (p.xyz[0] - offset[0]) as f32,
-                (p.xyz[1] - offset[1]) as f32,
-                (p.xyz[2] - offset[2]) as f32,
-            ]
-        }));
-        room.rgb.extend(file.points.iter().map(|p| p.rgb));
-        room.label.resize(room.xyz.len(), *label);
-        room.report.extend(file.report);
-    }
+    let report = per_file.into_iter().flat_map(|f| f.report).collect();
+    let room = Room { area, name, offset, xyz, rgb, label, report };
     debug_assert!(room.label.iter().all(|&l| (l as usize) < CLASSES.len()));
     Ok(room)
 }
@@ -278,7 +311,7 @@ fn parse_file(path: &Path, policy: BadLinePolicy) -> Result<FileResult> {
         .par_iter()
         .map(|&(start, end)| parse_chunk(&bytes[start..end], policy))
         .collect();
-    let mut points = Vec::with_capacity(chunks.iter().map(|c| c.points.len()).sum());
+    let mut kept = Vec::with_capacity(chunks.len());
     let mut report = Vec::new();
     let mut base = 0u64;
     for chunk in chunks {
@@ -314,10 +347,10 @@ fn parse_file(path: &Path, policy: BadLinePolicy) -> Result<FileResult> {
             }
         }
         debug_assert!(!chunk.stopped || policy == BadLinePolicy::Error);
-        points.extend(chunk.points);
+        kept.push(chunk.points);
         base += chunk.lines;
     }
-    if points.is_empty() && report.iter().all(|r| r.action != Action::Skipped) {
+    if kept.iter().all(Vec::is_empty) && report.iter().all(|r| r.action != Action::Skipped) {
         // A file without a single point is a truncated or broken copy.
         let message = "the file holds no points (empty file)".to_string();
         if policy == BadLinePolicy::Error {
@@ -331,5 +364,5 @@ fn parse_file(path: &Path, policy: BadLinePolicy) -> Result<FileResult> {
             detail: message,
         });
     }
-    Ok(FileResult { points, report })
+    Ok(FileResult { chunks: kept, report })
 }
