@@ -167,7 +167,7 @@ impl Blocks {
 /// Blocks per axis: PointNet's `ceil((limit - block) / stride) + 1`, at least 1
 /// (PointNet's formula gives 0 for a room narrower than `block - stride`).
 pub fn blocks_per_axis(limit: f64, block_size: f64, stride: f64) -> usize {
-    let n = ((limit - block_size) / stride).ceil() + 1.0;
+    let n = -(floor(-((limit - block_size) / stride)) as f64) + 1.0;
     if n.is_finite() && n >= 1.0 {
         n as usize
     } else {
@@ -175,18 +175,29 @@ pub fn blocks_per_axis(limit: f64, block_size: f64, stride: f64) -> usize {
     }
 }
 
-/// The cells `k` along one axis with `k*stride <= v <= k*stride + block`.
+/// `floor(t)` without a libm call (baseline x86-64 has no rounding
+/// instruction); exact for |t| < 2^62.
 #[inline]
-fn cells_containing(v: f64, block_size: f64, stride: f64, cells: usize) -> (usize, usize) {
+fn floor(t: f64) -> i64 {
+    let truncated = t as i64;
+    if (truncated as f64) > t {
+        truncated - 1
+    } else {
+        truncated
+    }
+}
+
+/// The cells `k` along one axis with `k*stride <= v <= k*stride + block`,
+/// as an inclusive range (`low > high` when there is none).
+#[inline]
+fn cells_containing(v: f64, block_size: f64, stride: f64, inverse_stride: f64, cells: usize) -> (usize, usize) {
     // The closed-form range, widened by one on each side and then checked
     // with exactly the comparisons of the rule, so rounding cannot move a
     // boundary point in or out.
-    let low = ((v - block_size) / stride).ceil() - 1.0;
-    let high = (v / stride).floor() + 1.0;
-    let last = cells as f64 - 1.0;
-    let mut low = low.clamp(0.0, last) as usize;
-    let mut high = high.clamp(0.0, last) as usize;
-    let inside = |k: usize| {
+    let last = cells as i64 - 1;
+    let mut low = (-floor(-((v - block_size) * inverse_stride)) - 1).clamp(0, last);
+    let mut high = (floor(v * inverse_stride) + 1).clamp(0, last);
+    let inside = |k: i64| {
         let origin = k as f64 * stride;
         origin <= v && v <= origin + block_size
     };
@@ -194,12 +205,12 @@ fn cells_containing(v: f64, block_size: f64, stride: f64, cells: usize) -> (usiz
         low += 1;
     }
     while high >= low && !inside(high) {
-        if high == 0 {
-            return (1, 0);
-        }
         high -= 1;
     }
-    (low, high)
+    if low > high {
+        return (1, 0);
+    }
+    (low as usize, high as usize)
 }
 
 /// A well-mixed 64-bit value (splitmix64), to give every block its own seed.
@@ -248,49 +259,84 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
         ))
     })?;
 
-    // The cell ranges of every point, computed once (parallel), then a
-    // counting sort: count, prefix sums, fill in point order, so each
-    // block's members are in increasing index order.
-    let ranges: Vec<[u32; 4]> = parallel::install(|| {
-        xyz.par_iter()
-            .map(|p| {
-                let (xl, xh) = cells_containing(f64::from(p[0]), block_size, stride, nx);
-                let (yl, yh) = cells_containing(f64::from(p[1]), block_size, stride, ny);
-                [xl as u32, xh as u32, yl as u32, yh as u32]
+    // A parallel counting sort of (point, cell) memberships: the points are
+    // cut into chunks; each chunk counts its memberships per cell, prefix
+    // sums over (cell, chunk) give every chunk its own run inside each
+    // cell's list, and the chunks fill their runs in point order. So every
+    // block's members come out in increasing index order, whatever the
+    // number of threads, without storing per-point ranges.
+    let inverse_stride = 1.0 / stride;
+    let ranges_of = |p: &[f32; 3]| {
+        let (xl, xh) = cells_containing(f64::from(p[0]), block_size, stride, inverse_stride, nx);
+        let (yl, yh) = cells_containing(f64::from(p[1]), block_size, stride, inverse_stride, ny);
+        (xl, xh, yl, yh)
+    };
+    const CHUNKS: usize = 16;
+    let chunk_len = xyz.len().div_ceil(CHUNKS).max(1);
+    let chunk_counts: Vec<Vec<u32>> = parallel::install(|| {
+        xyz.par_chunks(chunk_len)
+            .map(|chunk| {
+                let mut counts = vec![0u32; cells];
+                for p in chunk {
+                    let (xl, xh, yl, yh) = ranges_of(p);
+                    for i in xl..=xh {
+                        let row = i * ny;
+                        for j in yl..=yh {
+                            counts[row + j] += 1;
+                        }
+                    }
+                }
+                counts
             })
             .collect()
     })?;
     let mut starts = vec![0usize; cells + 1];
-    for r in &ranges {
-        if r[0] > r[1] || r[2] > r[3] {
-            continue;
-        }
-        for i in r[0]..=r[1] {
-            let row = i as usize * ny;
-            for j in r[2]..=r[3] {
-                starts[row + j as usize + 1] += 1;
-            }
-        }
-    }
+    // run_start[k][c]: where chunk k writes its members of cell c.
+    let mut run_start = vec![vec![0usize; cells]; chunk_counts.len()];
+    let mut total = 0usize;
     for c in 0..cells {
-        starts[c + 1] += starts[c];
-    }
-    let mut members = vec![0u32; starts[cells]];
-    let mut cursor = starts.clone();
-    for (point, r) in ranges.iter().enumerate() {
-        if r[0] > r[1] || r[2] > r[3] {
-            continue;
+        starts[c] = total;
+        for (k, counts) in chunk_counts.iter().enumerate() {
+            run_start[k][c] = total;
+            total += counts[c] as usize;
         }
-        for i in r[0]..=r[1] {
-            let row = i as usize * ny;
-            for j in r[2]..=r[3] {
-                let c = row + j as usize;
-                members[cursor[c]] = point as u32;
-                cursor[c] += 1;
+    }
+    starts[cells] = total;
+    drop(chunk_counts);
+    let mut members = vec![0u32; total];
+    {
+        // Each chunk's runs are disjoint; hand every chunk its slices by
+        // walking the list once in (cell, chunk) order.
+        let chunks = run_start.len();
+        let mut pieces: Vec<Vec<&mut [u32]>> = (0..chunks).map(|_| Vec::with_capacity(cells)).collect();
+        let mut rest = &mut members[..];
+        for c in 0..cells {
+            for k in 0..chunks {
+                let end = if k + 1 < chunks { run_start[k + 1][c] } else if c + 1 < cells { run_start[0][c + 1] } else { total };
+                let (piece, tail) = std::mem::take(&mut rest).split_at_mut(end - run_start[k][c]);
+                pieces[k].push(piece);
+                rest = tail;
             }
         }
+        parallel::install(|| {
+            xyz.par_chunks(chunk_len).zip(pieces.into_par_iter()).enumerate().for_each(|(k, (chunk, mut runs))| {
+                let mut fill = vec![0usize; cells];
+                let base = (k * chunk_len) as u32;
+                for (offset, p) in chunk.iter().enumerate() {
+                    let (xl, xh, yl, yh) = ranges_of(p);
+                    for i in xl..=xh {
+                        let row = i * ny;
+                        for j in yl..=yh {
+                            let c = row + j;
+                            runs[c][fill[c]] = base + offset as u32;
+                            fill[c] += 1;
+                        }
+                    }
+                }
+            })
+        })?;
     }
-    drop(ranges);
+    drop(run_start);
 
     // Cells kept, in PointNet's order (x outer, y inner).
     let kept: Vec<usize> = (0..cells)
@@ -309,6 +355,9 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
         counts: kept.iter().map(|&c| (starts[c + 1] - starts[c]) as i64).collect(),
     };
     let origins = blocks.origins.clone();
+    // Colour channels by table: the same float32 values as `(v / 255.0) as
+    // f32` in float64, without three divisions per point.
+    let colour: [f32; 256] = std::array::from_fn(|v| (v as f64 / 255.0) as f32);
     parallel::install(|| {
         blocks
             .features
@@ -320,36 +369,33 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
                 let cell = kept[b];
                 let inside = &members[starts[cell]..starts[cell + 1]];
                 let picks = resample(inside.len(), num_point, block_seed(options.seed, cell), options.sampling.mode())?;
+                let (mut min_x, mut min_y) = (f64::INFINITY, f64::INFINITY);
                 for (slot, &pick) in indices.iter_mut().zip(&picks) {
-                    *slot = i64::from(inside[pick as usize]);
+                    let at = inside[pick as usize];
+                    *slot = i64::from(at);
+                    let p = xyz[at as usize];
+                    min_x = min_x.min(f64::from(p[0]));
+                    min_y = min_y.min(f64::from(p[1]));
                 }
                 let (centre_x, centre_y) = match options.features {
                     Features::Centered => (origins[b][0] + block_size / 2.0, origins[b][1] + block_size / 2.0),
-                    Features::PointNet => {
-                        let (mut min_x, mut min_y) = (f64::INFINITY, f64::INFINITY);
-                        for &i in indices.iter() {
-                            let p = xyz[i as usize];
-                            min_x = min_x.min(f64::from(p[0]));
-                            min_y = min_y.min(f64::from(p[1]));
-                        }
-                        (min_x + block_size / 2.0, min_y + block_size / 2.0)
-                    }
+                    Features::PointNet => (min_x + block_size / 2.0, min_y + block_size / 2.0),
                 };
                 let scale = |v: f64, max: f64| if max > 0.0 { v / max } else { 0.0 };
-                for ((row, &i), slot) in features.chunks_exact_mut(CHANNELS).zip(indices.iter()).zip(labels.iter_mut()) {
-                    let i = i as usize;
-                    let [x, y, z] = xyz[i].map(f64::from);
-                    let [r, g, bl] = rgb[i].map(f64::from);
+                for ((row, &at), label_slot) in features.chunks_exact_mut(CHANNELS).zip(indices.iter()).zip(labels.iter_mut()) {
+                    let at = at as usize;
+                    let [x, y, z] = xyz[at].map(f64::from);
+                    let [r, g, bl] = rgb[at];
                     row[0] = (x - centre_x) as f32;
                     row[1] = (y - centre_y) as f32;
                     row[2] = z as f32;
-                    row[3] = (r / 255.0) as f32;
-                    row[4] = (g / 255.0) as f32;
-                    row[5] = (bl / 255.0) as f32;
+                    row[3] = colour[r as usize];
+                    row[4] = colour[g as usize];
+                    row[5] = colour[bl as usize];
                     row[6] = scale(x, maxima[0]) as f32;
                     row[7] = scale(y, maxima[1]) as f32;
                     row[8] = scale(z, maxima[2]) as f32;
-                    *slot = label[i];
+                    *label_slot = label[at];
                 }
                 Ok(())
             })
