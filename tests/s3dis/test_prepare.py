@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import polars as pl
@@ -31,7 +32,7 @@ from contextnet3d.s3dis import (
 
 from .conftest import REPO, write_room
 
-PARAMS = {"stride": 0.5, "num_point": 1024, "min_points": 50, "seed": 7}
+PARAMS: dict[str, Any] = {"stride": 0.5, "num_point": 1024, "min_points": 50, "seed": 7}
 
 
 def synthetic_tree(root: Path, rooms: int = 3, points: int = 20_000, seed: int = 0) -> Path:
