@@ -195,12 +195,18 @@ fn cells_containing(v: f64, block_size: f64, stride: f64, inverse_stride: f64, c
     // with exactly the comparisons of the rule, so rounding cannot move a
     // boundary point in or out.
     let last = cells as i64 - 1;
-    let mut low = (-floor(-((v - block_size) * inverse_stride)) - 1).clamp(0, last);
-    let mut high = (floor(v * inverse_stride) + 1).clamp(0, last);
     let inside = |k: i64| {
         let origin = k as f64 * stride;
         origin <= v && v <= origin + block_size
     };
+    let mut low = (-floor(-((v - block_size) * inverse_stride))).clamp(0, last);
+    let mut high = floor(v * inverse_stride).clamp(0, last);
+    if low > 0 && inside(low - 1) {
+        low -= 1;
+    }
+    if high < last && inside(high + 1) {
+        high += 1;
+    }
     while low <= high && !inside(low) {
         low += 1;
     }
@@ -247,7 +253,12 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
     let mut maxima = [f64::NEG_INFINITY; 3];
     for p in xyz {
         for axis in 0..3 {
-            maxima[axis] = maxima[axis].max(f64::from(p[axis]));
+            // Plain comparisons: the points are finite (checked above), and
+            // f64::max's NaN handling costs a branch per value.
+            let v = f64::from(p[axis]);
+            if v > maxima[axis] {
+                maxima[axis] = v;
+            }
         }
     }
     let (block_size, stride) = (options.block_size, options.stride);
@@ -266,19 +277,35 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
     // block's members come out in increasing index order, whatever the
     // number of threads, without storing per-point ranges.
     let inverse_stride = 1.0 / stride;
-    let ranges_of = |p: &[f32; 3]| {
-        let (xl, xh) = cells_containing(f64::from(p[0]), block_size, stride, inverse_stride, nx);
-        let (yl, yh) = cells_containing(f64::from(p[1]), block_size, stride, inverse_stride, ny);
-        (xl, xh, yl, yh)
+    if nx > usize::from(u16::MAX) || ny > usize::from(u16::MAX) {
+        return Err(Error::invalid(format!(
+            "a {nx} x {ny} grid of blocks is too large (at most 65535 per axis); is the room in metres?"
+        )));
+    }
+    // Each point's cell range [xl, xh] x [yl, yh], packed into a u64 once
+    // (the arithmetic is the costly part) and read by both passes below.
+    let spans: Vec<u64> = parallel::install(|| {
+        xyz.par_iter()
+            .map(|p| {
+                let (xl, xh) = cells_containing(f64::from(p[0]), block_size, stride, inverse_stride, nx);
+                let (yl, yh) = cells_containing(f64::from(p[1]), block_size, stride, inverse_stride, ny);
+                (xl as u64) | (xh as u64) << 16 | (yl as u64) << 32 | (yh as u64) << 48
+            })
+            .collect()
+    })?;
+    let unpack = |span: u64| {
+        let part = |k: u32| ((span >> k) & 0xffff) as usize;
+        (part(0), part(16), part(32), part(48))
     };
     const CHUNKS: usize = 16;
     let chunk_len = xyz.len().div_ceil(CHUNKS).max(1);
     let chunk_counts: Vec<Vec<u32>> = parallel::install(|| {
-        xyz.par_chunks(chunk_len)
+        spans
+            .par_chunks(chunk_len)
             .map(|chunk| {
                 let mut counts = vec![0u32; cells];
-                for p in chunk {
-                    let (xl, xh, yl, yh) = ranges_of(p);
+                for &span in chunk {
+                    let (xl, xh, yl, yh) = unpack(span);
                     for i in xl..=xh {
                         let row = i * ny;
                         for j in yl..=yh {
@@ -319,11 +346,11 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
             }
         }
         parallel::install(|| {
-            xyz.par_chunks(chunk_len).zip(pieces.into_par_iter()).enumerate().for_each(|(k, (chunk, mut runs))| {
+            spans.par_chunks(chunk_len).zip(pieces.into_par_iter()).enumerate().for_each(|(k, (chunk, mut runs))| {
                 let mut fill = vec![0usize; cells];
                 let base = (k * chunk_len) as u32;
-                for (offset, p) in chunk.iter().enumerate() {
-                    let (xl, xh, yl, yh) = ranges_of(p);
+                for (offset, &span) in chunk.iter().enumerate() {
+                    let (xl, xh, yl, yh) = unpack(span);
                     for i in xl..=xh {
                         let row = i * ny;
                         for j in yl..=yh {
@@ -337,6 +364,17 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
         })?;
     }
     drop(run_start);
+    drop(spans);
+
+    // Sampled points are read in random order: one 16-byte record per point
+    // costs one cache miss where three separate arrays would cost three.
+    let packed: Vec<([f32; 3], [u8; 4])> = parallel::install(|| {
+        xyz.par_iter()
+            .zip(rgb.par_iter())
+            .zip(label.par_iter())
+            .map(|((p, c), &l)| (*p, [c[0], c[1], c[2], l]))
+            .collect()
+    })?;
 
     // Cells kept, in PointNet's order (x outer, y inner).
     let kept: Vec<usize> = (0..cells)
@@ -373,9 +411,14 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
                 for (slot, &pick) in indices.iter_mut().zip(&picks) {
                     let at = inside[pick as usize];
                     *slot = i64::from(at);
-                    let p = xyz[at as usize];
-                    min_x = min_x.min(f64::from(p[0]));
-                    min_y = min_y.min(f64::from(p[1]));
+                    let p = packed[at as usize].0;
+                    let (x, y) = (f64::from(p[0]), f64::from(p[1]));
+                    if x < min_x {
+                        min_x = x;
+                    }
+                    if y < min_y {
+                        min_y = y;
+                    }
                 }
                 let (centre_x, centre_y) = match options.features {
                     Features::Centered => (origins[b][0] + block_size / 2.0, origins[b][1] + block_size / 2.0),
@@ -384,8 +427,8 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
                 let scale = |v: f64, max: f64| if max > 0.0 { v / max } else { 0.0 };
                 for ((row, &at), label_slot) in features.chunks_exact_mut(CHANNELS).zip(indices.iter()).zip(labels.iter_mut()) {
                     let at = at as usize;
-                    let [x, y, z] = xyz[at].map(f64::from);
-                    let [r, g, bl] = rgb[at];
+                    let (point, [r, g, bl, class]) = packed[at];
+                    let [x, y, z] = point.map(f64::from);
                     row[0] = (x - centre_x) as f32;
                     row[1] = (y - centre_y) as f32;
                     row[2] = z as f32;
@@ -395,7 +438,7 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
                     row[6] = scale(x, maxima[0]) as f32;
                     row[7] = scale(y, maxima[1]) as f32;
                     row[8] = scale(z, maxima[2]) as f32;
-                    *label_slot = label[at];
+                    *label_slot = class;
                 }
                 Ok(())
             })
