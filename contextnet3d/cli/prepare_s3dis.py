@@ -11,6 +11,8 @@ from typing import Any
 from contextnet3d import DataFormatError, set_num_threads
 
 EXIT_DATA, EXIT_USAGE, EXIT_IO = 1, 2, 3
+#: Report entries printed at the end of a run (all are in OUT/report.tsv).
+SHOWN = 5
 
 
 def _areas(text: str) -> list[int]:
@@ -66,8 +68,11 @@ def run(args: argparse.Namespace) -> int:
                 progress=not args.quiet, raise_on_failure=False,
             )  # fmt: skip
         print(("collect: " if args.collect else "split: ") + result.summary())
-        for entry in result.report[:5]:
+        report = result.report
+        for entry in report[:SHOWN]:
             print(f"  {entry.file}:{entry.line}: {entry.action}: {entry.text} ({entry.detail})")
+        if len(report) > SHOWN:
+            print(f"  ... and {len(report) - SHOWN} more")
         if result.failures:
             print(f"{len(result.failures)} rooms failed:", file=sys.stderr)
             for room, error in result.failures:

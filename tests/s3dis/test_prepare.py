@@ -188,10 +188,18 @@ def test_python_command_and_rust_cli_write_the_same_blocks(tmp_path: Path) -> No
     if len(commands) < 2:
         pytest.skip("contextnet3d-blocks is not built (cargo build --release -p contextnet3d-blocks)")
     raw = synthetic_tree(tmp_path / "raw", rooms=2)
+    # A repaired line and a skipped one with quotes, so report.tsv has rows to compare.
+    lines = b"1.0 2.0 3.0 4 5 6\n" * 300 + b'1.0 2.0\x013.0 4 5 6\n1.0 2.0 3.0 4 5 "6"\n'
+    write_room(raw, {"wall_1.txt": lines}, area="Area_1", room="office_9")
     for k, command in enumerate(commands):
-        subprocess.run([*command, str(raw), str(tmp_path / str(k)), *cli_arguments()], check=True, capture_output=True)
+        arguments = [*cli_arguments(), "--on-bad-line", "skip"]
+        subprocess.run([*command, str(raw), str(tmp_path / str(k)), *arguments], check=True, capture_output=True)
     for shard in (tmp_path / "0").glob("Area_1/*.blocks"):
         assert (tmp_path / "1" / "Area_1" / shard.name).read_bytes() == shard.read_bytes()
     assert pl.read_parquet(tmp_path / "0" / "manifest.parquet").equals(pl.read_parquet(tmp_path / "1" / "manifest.parquet"))
-    assert (tmp_path / "0" / "report.tsv").read_bytes() == (tmp_path / "1" / "report.tsv").read_bytes()
+    report = (tmp_path / "0" / "report.tsv").read_bytes()
+    assert report == (tmp_path / "1" / "report.tsv").read_bytes()
+    rows = pl.read_csv(tmp_path / "0" / "report.tsv", separator="\t")
+    assert rows.select("room", "line", "action").rows() == [("office_9", 301, "repaired"), ("office_9", 302, "skipped")]
+    assert rows["text"][1] == '1.0 2.0 3.0 4 5 "6"'
     shutil.rmtree(raw)

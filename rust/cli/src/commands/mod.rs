@@ -96,6 +96,9 @@ fn for_each_room(
     (done, failed)
 }
 
+/// Report entries printed at the end of a run (all are in report.tsv).
+const SHOWN: usize = 5;
+
 /// The end of a run: report file, summary, failures and the exit code.
 fn finish(out: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str, seconds: f64) -> Result<ExitCode> {
     let report_path = out.join(prepare::REPORT);
@@ -108,11 +111,12 @@ fn finish(out: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str,
     );
     if repaired_lines + skipped_lines > 0 {
         println!("{repaired_lines} lines repaired, {skipped_lines} skipped; every one is listed in {}", report_path.display());
-        for room in done {
-            for entry in room.report.iter().take(5) {
-                let verb = if entry.action == Action::Repaired { "repaired" } else { "skipped" };
-                println!("  {}:{}: {verb}: {} ({})", entry.file.display(), entry.line, entry.text, entry.detail);
-            }
+        for entry in done.iter().flat_map(|room| &room.report).take(SHOWN) {
+            let verb = if entry.action == Action::Repaired { "repaired" } else { "skipped" };
+            println!("  {}:{}: {verb}: {} ({})", entry.file.display(), entry.line, entry.text, entry.detail);
+        }
+        if repaired_lines + skipped_lines > SHOWN {
+            println!("  ... and {} more", repaired_lines + skipped_lines - SHOWN);
         }
     }
     if failed.is_empty() {

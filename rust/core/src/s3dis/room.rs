@@ -331,7 +331,7 @@ fn parse_file(path: &Path, policy: BadLinePolicy) -> Result<FileResult> {
                             path: path.to_path_buf(),
                             line,
                             message: format!(
-                                "{detail}: {:?} (pass on_bad_line=\"skip\" to drop such lines)",
+                                "{detail}: {:?} (lines like this can be skipped and reported instead)",
                                 issue.text
                             ),
                         });
