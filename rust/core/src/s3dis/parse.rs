@@ -173,14 +173,16 @@ pub fn parse_line(line: &[u8]) -> Result<Point, LineFault> {
 pub fn parse_plain_line(bytes: &[u8], start: usize) -> Option<(Point, usize)> {
     let length = bytes.len();
     let mut at = start;
-    let mut values = [0.0f64; 6];
-    for (field, value) in values.iter_mut().enumerate() {
+    let mut xyz = [0.0f64; 3];
+    let mut rgb = [0u8; 3];
+    for field in 0..6 {
         while at < length && (bytes[at] == b' ' || bytes[at] == b'\t') {
             at += 1;
         }
+        let colour = field >= 3;
         let negative = at < length && bytes[at] == b'-';
         if negative {
-            if field >= 3 {
+            if colour {
                 return None;
             }
             at += 1;
@@ -205,10 +207,13 @@ pub fn parse_plain_line(bytes: &[u8], start: usize) -> Option<(Point, usize)> {
                 if digit >= 10 {
                     break;
                 }
-                if field >= 3 && digit != 0 {
-                    return None; // a fractional colour: refused by the general path
+                if colour {
+                    if digit != 0 {
+                        return None; // a fractional colour: refused by the general path
+                    }
+                } else {
+                    mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(digit));
                 }
-                mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(digit));
                 at += 1;
             }
             fraction = at - point;
@@ -220,8 +225,13 @@ pub fn parse_plain_line(bytes: &[u8], start: usize) -> Option<(Point, usize)> {
         if at < length && !matches!(bytes[at], b' ' | b'\t' | b'\r' | b'\n') {
             return None;
         }
-        let magnitude = mantissa as f64 / POW10[fraction];
-        *value = if negative { -magnitude } else { magnitude };
+        if colour {
+            // An integer (any zero fraction was not accumulated): no float work.
+            rgb[field - 3] = u8::try_from(mantissa).ok()?;
+        } else {
+            let magnitude = mantissa as f64 / POW10[fraction];
+            xyz[field] = if negative { -magnitude } else { magnitude };
+        }
     }
     while at < length && matches!(bytes[at], b' ' | b'\t' | b'\r') {
         at += 1;
@@ -233,9 +243,7 @@ pub fn parse_plain_line(bytes: &[u8], start: usize) -> Option<(Point, usize)> {
     } else {
         return None; // a seventh field, or stray bytes
     };
-    let channel = |v: f64| (v <= 255.0).then_some(v as u8);
-    let rgb = [channel(values[3])?, channel(values[4])?, channel(values[5])?];
-    Some((Point { xyz: [values[0], values[1], values[2]], rgb }, next))
+    Some((Point { xyz, rgb }, next))
 }
 
 /// The outcome of trying to repair a line that did not parse.

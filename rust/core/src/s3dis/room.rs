@@ -218,8 +218,12 @@ impl FileResult {
     }
 }
 
-fn read_file(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| Error::io(path, e))
+fn read_file(path: &Path, buffer: &mut Vec<u8>) -> Result<()> {
+    use std::io::Read;
+    buffer.clear();
+    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    file.read_to_end(buffer).map_err(|e| Error::io(path, e))?;
+    Ok(())
 }
 
 /// Reads a room folder: every `Annotations/*.txt` in file-name order, chunks
@@ -240,7 +244,9 @@ pub fn load_room(room_dir: &Path, policy: BadLinePolicy) -> Result<Room> {
     let per_file: Vec<FileResult> = parallel::install(|| {
         files
             .par_iter()
-            .map(|(path, _)| parse_file(path, policy))
+            // One read buffer per worker, reused across files: fresh buffers
+            // for every file cost a page fault per 4 KiB.
+            .map_init(Vec::new, |buffer, (path, _)| parse_file(path, policy, buffer))
             .collect::<Vec<Result<_>>>()
     })?
     .into_iter()
@@ -304,9 +310,10 @@ pub fn load_room(room_dir: &Path, policy: BadLinePolicy) -> Result<Room> {
     Ok(room)
 }
 
-fn parse_file(path: &Path, policy: BadLinePolicy) -> Result<FileResult> {
-    let bytes = read_file(path)?;
-    let ranges = chunk_ranges(&bytes);
+fn parse_file(path: &Path, policy: BadLinePolicy, buffer: &mut Vec<u8>) -> Result<FileResult> {
+    read_file(path, buffer)?;
+    let bytes = buffer.as_slice();
+    let ranges = chunk_ranges(bytes);
     let chunks: Vec<ChunkResult> = ranges
         .par_iter()
         .map(|&(start, end)| parse_chunk(&bytes[start..end], policy))
