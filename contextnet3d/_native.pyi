@@ -8,12 +8,18 @@ import numpy.typing as npt
 
 __all__ = [
     "DataFormatError",
+    "collect_room",
     "farthest_point_sample",
+    "find_rooms",
     "kd_order",
+    "load_room",
     "num_threads",
+    "read_room_file",
     "resample",
+    "room_blocks",
     "sample_surface",
     "set_num_threads",
+    "split_room",
 ]
 
 class DataFormatError(ValueError):
