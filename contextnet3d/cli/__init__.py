@@ -16,7 +16,11 @@ from contextnet3d.cli import prepare_s3dis
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="contextnet3d", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="contextnet3d",
+        description="Prepare point-cloud datasets for 3DContextNet.",
+        epilog=__doc__.split("\n\n")[1],
+    )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     prepare = commands.add_parser("prepare", help="prepare a dataset for training")
     datasets = prepare.add_subparsers(dest="dataset", required=True, metavar="DATASET")
