@@ -187,38 +187,6 @@ fn floor(t: f64) -> i64 {
     }
 }
 
-/// The cells `k` along one axis with `k*stride <= v <= k*stride + block`,
-/// as an inclusive range (`low > high` when there is none).
-#[inline]
-fn cells_containing(v: f64, block_size: f64, stride: f64, inverse_stride: f64, cells: usize) -> (usize, usize) {
-    // The closed-form range, widened by one on each side and then checked
-    // with exactly the comparisons of the rule, so rounding cannot move a
-    // boundary point in or out.
-    let last = cells as i64 - 1;
-    let inside = |k: i64| {
-        let origin = k as f64 * stride;
-        origin <= v && v <= origin + block_size
-    };
-    let mut low = (-floor(-((v - block_size) * inverse_stride))).clamp(0, last);
-    let mut high = floor(v * inverse_stride).clamp(0, last);
-    if low > 0 && inside(low - 1) {
-        low -= 1;
-    }
-    if high < last && inside(high + 1) {
-        high += 1;
-    }
-    while low <= high && !inside(low) {
-        low += 1;
-    }
-    while high >= low && !inside(high) {
-        high -= 1;
-    }
-    if low > high {
-        return (1, 0);
-    }
-    (low as usize, high as usize)
-}
-
 /// A well-mixed 64-bit value (splitmix64), to give every block its own seed.
 fn mix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
@@ -269,102 +237,69 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
             "a {nx} x {ny} grid of blocks is too large; is the room in metres and shifted to the origin?"
         ))
     })?;
-
-    // A parallel counting sort of (point, cell) memberships: the points are
-    // cut into chunks; each chunk counts its memberships per cell, prefix
-    // sums over (cell, chunk) give every chunk its own run inside each
-    // cell's list, and the chunks fill their runs in point order. So every
-    // block's members come out in increasing index order, whatever the
-    // number of threads, without storing per-point ranges.
-    let inverse_stride = 1.0 / stride;
     if nx > usize::from(u16::MAX) || ny > usize::from(u16::MAX) {
         return Err(Error::invalid(format!(
             "a {nx} x {ny} grid of blocks is too large (at most 65535 per axis); is the room in metres?"
         )));
     }
-    // Each point's cell range [xl, xh] x [yl, yh], packed into a u64 once
-    // (the arithmetic is the costly part) and read by both passes below.
-    let spans: Vec<u64> = parallel::install(|| {
-        xyz.par_iter()
-            .map(|p| {
-                let (xl, xh) = cells_containing(f64::from(p[0]), block_size, stride, inverse_stride, nx);
-                let (yl, yh) = cells_containing(f64::from(p[1]), block_size, stride, inverse_stride, ny);
-                (xl as u64) | (xh as u64) << 16 | (yl as u64) << 32 | (yh as u64) << 48
-            })
-            .collect()
-    })?;
-    let unpack = |span: u64| {
-        let part = |k: u32| ((span >> k) & 0xffff) as usize;
-        (part(0), part(16), part(32), part(48))
-    };
+    let x_cells = AxisCells::new(nx, block_size, stride, maxima[0]);
+    let y_cells = AxisCells::new(ny, block_size, stride, maxima[1]);
+
+    // A parallel counting sort of (point, cell) memberships: the points are
+    // cut into chunks, and each chunk sorts its own memberships by cell
+    // (count, prefix sum, fill), in point order. A block's members are then
+    // its runs in every chunk, concatenated in chunk order: increasing index
+    // order, whatever the number of threads. Each chunk's cell ranges are
+    // computed once, kept in a chunk-sized buffer that stays in cache for the
+    // second pass.
     const CHUNKS: usize = 16;
     let chunk_len = xyz.len().div_ceil(CHUNKS).max(1);
-    let chunk_counts: Vec<Vec<u32>> = parallel::install(|| {
-        spans
-            .par_chunks(chunk_len)
-            .map(|chunk| {
-                let mut counts = vec![0u32; cells];
-                for &span in chunk {
+    let chunk_lists: Vec<ChunkMembers> = parallel::install(|| {
+        xyz.par_chunks(chunk_len)
+            .enumerate()
+            .map(|(k, chunk)| {
+                let mut counts = vec![0u32; cells + 1];
+                let spans: Vec<u64> = chunk
+                    .iter()
+                    .map(|p| {
+                        let span = u64::from(x_cells.span(f64::from(p[0]))) | u64::from(y_cells.span(f64::from(p[1]))) << 32;
+                        let (xl, xh, yl, yh) = unpack(span);
+                        for i in xl..=xh {
+                            let row = &mut counts[i * ny..i * ny + ny];
+                            for count in &mut row[yl..=yh] {
+                                *count += 1;
+                            }
+                        }
+                        span
+                    })
+                    .collect();
+                // counts[c] becomes the start of cell c's run; the fill below
+                // advances it to the end, i.e. the next cell's start.
+                let mut total = 0u32;
+                for count in counts.iter_mut() {
+                    let n = *count;
+                    *count = total;
+                    total += n;
+                }
+                let mut starts = counts.clone();
+                let mut members = vec![0u32; total as usize];
+                let base = (k * chunk_len) as u32;
+                for (offset, &span) in spans.iter().enumerate() {
                     let (xl, xh, yl, yh) = unpack(span);
                     for i in xl..=xh {
-                        let row = i * ny;
-                        for j in yl..=yh {
-                            counts[row + j] += 1;
+                        let row = &mut counts[i * ny + yl..=i * ny + yh];
+                        for cursor in row {
+                            members[*cursor as usize] = base + offset as u32;
+                            *cursor += 1;
                         }
                     }
                 }
-                counts
+                starts.truncate(cells);
+                ChunkMembers { starts, members }
             })
             .collect()
     })?;
-    let mut starts = vec![0usize; cells + 1];
-    // run_start[k][c]: where chunk k writes its members of cell c.
-    let mut run_start = vec![vec![0usize; cells]; chunk_counts.len()];
-    let mut total = 0usize;
-    for c in 0..cells {
-        starts[c] = total;
-        for (k, counts) in chunk_counts.iter().enumerate() {
-            run_start[k][c] = total;
-            total += counts[c] as usize;
-        }
-    }
-    starts[cells] = total;
-    drop(chunk_counts);
-    let mut members = vec![0u32; total];
-    {
-        // Each chunk's runs are disjoint; hand every chunk its slices by
-        // walking the list once in (cell, chunk) order.
-        let chunks = run_start.len();
-        let mut pieces: Vec<Vec<&mut [u32]>> = (0..chunks).map(|_| Vec::with_capacity(cells)).collect();
-        let mut rest = &mut members[..];
-        for c in 0..cells {
-            for k in 0..chunks {
-                let end = if k + 1 < chunks { run_start[k + 1][c] } else if c + 1 < cells { run_start[0][c + 1] } else { total };
-                let (piece, tail) = std::mem::take(&mut rest).split_at_mut(end - run_start[k][c]);
-                pieces[k].push(piece);
-                rest = tail;
-            }
-        }
-        parallel::install(|| {
-            spans.par_chunks(chunk_len).zip(pieces.into_par_iter()).enumerate().for_each(|(k, (chunk, mut runs))| {
-                let mut fill = vec![0usize; cells];
-                let base = (k * chunk_len) as u32;
-                for (offset, &span) in chunk.iter().enumerate() {
-                    let (xl, xh, yl, yh) = unpack(span);
-                    for i in xl..=xh {
-                        let row = i * ny;
-                        for j in yl..=yh {
-                            let c = row + j;
-                            runs[c][fill[c]] = base + offset as u32;
-                            fill[c] += 1;
-                        }
-                    }
-                }
-            })
-        })?;
-    }
-    drop(run_start);
-    drop(spans);
+    let cell_count = |c: usize| chunk_lists.iter().map(|list| list.run(c).len()).sum::<usize>();
 
     // Sampled points are read in random order: one 16-byte record per point
     // costs one cache miss where three separate arrays would cost three.
@@ -376,12 +311,10 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
             .collect()
     })?;
 
-    // Cells kept, in PointNet's order (x outer, y inner).
-    let kept: Vec<usize> = (0..cells)
-        .filter(|&c| {
-            let n = starts[c + 1] - starts[c];
-            n > 0 && n >= options.min_points
-        })
+    // Cells kept, in PointNet's order (x outer, y inner), with their counts.
+    let kept: Vec<(usize, usize)> = (0..cells)
+        .map(|c| (c, cell_count(c)))
+        .filter(|&(_, n)| n > 0 && n >= options.min_points)
         .collect();
     let count = kept.len();
     let mut blocks = Blocks {
@@ -389,13 +322,14 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
         features: vec![0.0; count * num_point * CHANNELS],
         labels: vec![0; count * num_point],
         indices: vec![0; count * num_point],
-        origins: kept.iter().map(|&c| [(c / ny) as f64 * stride, (c % ny) as f64 * stride]).collect(),
-        counts: kept.iter().map(|&c| (starts[c + 1] - starts[c]) as i64).collect(),
+        origins: kept.iter().map(|&(c, _)| [(c / ny) as f64 * stride, (c % ny) as f64 * stride]).collect(),
+        counts: kept.iter().map(|&(_, n)| n as i64).collect(),
     };
     let origins = blocks.origins.clone();
     // Colour channels by table: the same float32 values as `(v / 255.0) as
     // f32` in float64, without three divisions per point.
     let colour: [f32; 256] = std::array::from_fn(|v| (v as f64 / 255.0) as f32);
+    let scales = maxima.map(Quotient::new);
     parallel::install(|| {
         blocks
             .features
@@ -403,47 +337,185 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
             .zip(blocks.labels.par_chunks_mut(num_point))
             .zip(blocks.indices.par_chunks_mut(num_point))
             .enumerate()
-            .try_for_each(|(b, ((features, labels), indices))| -> Result<()> {
-                let cell = kept[b];
-                let inside = &members[starts[cell]..starts[cell + 1]];
-                let picks = resample(inside.len(), num_point, block_seed(options.seed, cell), options.sampling.mode())?;
-                let (mut min_x, mut min_y) = (f64::INFINITY, f64::INFINITY);
-                for (slot, &pick) in indices.iter_mut().zip(&picks) {
-                    let at = inside[pick as usize];
-                    *slot = i64::from(at);
-                    let p = packed[at as usize].0;
-                    let (x, y) = (f64::from(p[0]), f64::from(p[1]));
-                    if x < min_x {
-                        min_x = x;
+            .map_init(
+                || (Vec::new(), Vec::new()),
+                |(inside, sampled): &mut (Vec<u32>, Vec<([f32; 3], [u8; 4])>), (b, ((features, labels), indices))| -> Result<()> {
+                    let (cell, n) = kept[b];
+                    // The block's members, in index order, in one buffer.
+                    inside.clear();
+                    inside.reserve(n);
+                    for list in &chunk_lists {
+                        inside.extend_from_slice(list.run(cell));
                     }
-                    if y < min_y {
-                        min_y = y;
+                    let picks = resample(n, num_point, block_seed(options.seed, cell), options.sampling.mode())?;
+                    // One random pass gathers the sampled records, in a loop
+                    // that does nothing else, so that many reads are in flight
+                    // at once; the features are then written from this
+                    // block-sized buffer.
+                    for (slot, &pick) in indices.iter_mut().zip(&picks) {
+                        *slot = i64::from(inside[pick as usize]);
                     }
-                }
-                let (centre_x, centre_y) = match options.features {
-                    Features::Centered => (origins[b][0] + block_size / 2.0, origins[b][1] + block_size / 2.0),
-                    Features::PointNet => (min_x + block_size / 2.0, min_y + block_size / 2.0),
-                };
-                let scale = |v: f64, max: f64| if max > 0.0 { v / max } else { 0.0 };
-                for ((row, &at), label_slot) in features.chunks_exact_mut(CHANNELS).zip(indices.iter()).zip(labels.iter_mut()) {
-                    let at = at as usize;
-                    let (point, [r, g, bl, class]) = packed[at];
-                    let [x, y, z] = point.map(f64::from);
-                    row[0] = (x - centre_x) as f32;
-                    row[1] = (y - centre_y) as f32;
-                    row[2] = z as f32;
-                    row[3] = colour[r as usize];
-                    row[4] = colour[g as usize];
-                    row[5] = colour[bl as usize];
-                    row[6] = scale(x, maxima[0]) as f32;
-                    row[7] = scale(y, maxima[1]) as f32;
-                    row[8] = scale(z, maxima[2]) as f32;
-                    *label_slot = class;
-                }
-                Ok(())
-            })
+                    sampled.clear();
+                    sampled.extend(indices.iter().map(|&at| packed[at as usize]));
+                    // The minimum in float32 is the float64 minimum: the
+                    // conversion is exact and order-preserving.
+                    let (mut min_x, mut min_y) = (f32::INFINITY, f32::INFINITY);
+                    for (point, _) in sampled.iter() {
+                        min_x = min_x.min(point[0]);
+                        min_y = min_y.min(point[1]);
+                    }
+                    let (centre_x, centre_y) = match options.features {
+                        Features::Centered => (origins[b][0] + block_size / 2.0, origins[b][1] + block_size / 2.0),
+                        Features::PointNet => (f64::from(min_x) + block_size / 2.0, f64::from(min_y) + block_size / 2.0),
+                    };
+                    for ((row, &(point, [r, g, bl, class])), label_slot) in
+                        features.chunks_exact_mut(CHANNELS).zip(sampled.iter()).zip(labels.iter_mut())
+                    {
+                        let [x, y, z] = point;
+                        row[0] = (f64::from(x) - centre_x) as f32;
+                        row[1] = (f64::from(y) - centre_y) as f32;
+                        row[2] = z;
+                        row[3] = colour[r as usize];
+                        row[4] = colour[g as usize];
+                        row[5] = colour[bl as usize];
+                        row[6] = scales[0].of(x);
+                        row[7] = scales[1].of(y);
+                        row[8] = scales[2].of(z);
+                        *label_slot = class;
+                    }
+                    Ok(())
+                },
+            )
+            .collect::<Result<()>>()
     })??;
     Ok(blocks)
+}
+
+/// The members of one chunk of points, sorted by cell: cell `c`'s run is
+/// `members[starts[c]..starts[c + 1]]` (the last one runs to the end).
+struct ChunkMembers {
+    starts: Vec<u32>,
+    members: Vec<u32>,
+}
+
+impl ChunkMembers {
+    fn run(&self, c: usize) -> &[u32] {
+        let end = self.starts.get(c + 1).map_or(self.members.len(), |&e| e as usize);
+        &self.members[self.starts[c] as usize..end]
+    }
+}
+
+/// A point's cell range `[xl, xh] x [yl, yh]`, packed by [`AxisCells::span`].
+#[inline]
+fn unpack(span: u64) -> (usize, usize, usize, usize) {
+    let part = |k: u32| ((span >> k) & 0xffff) as usize;
+    (part(0), part(16), part(32), part(48))
+}
+
+/// The cells containing a coordinate along one axis, by table.
+///
+/// With `origin[k] = k * stride` and `end[k] = origin[k] + block` (in f64,
+/// as the rule computes them), both non-decreasing in `k`, the cells with
+/// `origin[k] <= v <= end[k]` are `low..=high` with `low` the number of ends
+/// below `v` and `high + 1` the number of origins at or below it. Both counts
+/// are non-decreasing in `v`, so on an interval where they agree at both ends
+/// they are constant: the table stores them for every short bin whose
+/// neighbourhood has no boundary, and the few coordinates in a bin near one
+/// are looked up exactly.
+struct AxisCells {
+    origin: Vec<f64>,
+    end: Vec<f64>,
+    inverse_width: f64,
+    /// `low | high << 16` per bin, or [`AxisCells::NEAR_BOUNDARY`].
+    bins: Vec<u32>,
+}
+
+impl AxisCells {
+    const NEAR_BOUNDARY: u32 = u32::MAX;
+    const BINS: usize = 1 << 14;
+
+    fn new(cells: usize, block_size: f64, stride: f64, limit: f64) -> Self {
+        let origin: Vec<f64> = (0..cells).map(|k| k as f64 * stride).collect();
+        let end: Vec<f64> = origin.iter().map(|&o| o + block_size).collect();
+        let mut table = AxisCells { origin, end, inverse_width: 0.0, bins: Vec::new() };
+        if limit > 0.0 && limit.is_finite() {
+            let width = limit / Self::BINS as f64;
+            table.inverse_width = 1.0 / width;
+            // Bin b holds the coordinates v with trunc(v / width) = b, up to
+            // rounding; [b - 1, b + 2) * width covers them with room to spare.
+            table.bins = (0..=Self::BINS)
+                .map(|b| {
+                    let below = table.exact((b as f64 - 1.0) * width);
+                    let above = table.exact((b as f64 + 2.0) * width);
+                    if below == above {
+                        below
+                    } else {
+                        Self::NEAR_BOUNDARY
+                    }
+                })
+                .collect();
+        }
+        table
+    }
+
+    /// `low | high << 16`; an empty range has `low > high`.
+    fn exact(&self, v: f64) -> u32 {
+        let low = self.end.partition_point(|&e| e < v);
+        let high = self.origin.partition_point(|&o| o <= v);
+        if high == 0 || low >= high {
+            return 1;
+        }
+        (low as u32) | ((high - 1) as u32) << 16
+    }
+
+    #[inline]
+    fn span(&self, v: f64) -> u32 {
+        if v >= 0.0 {
+            // Saturating: a coordinate past the table lands past its end.
+            let bin = (v * self.inverse_width) as usize;
+            if let Some(&entry) = self.bins.get(bin) {
+                if entry != Self::NEAR_BOUNDARY {
+                    return entry;
+                }
+            }
+        }
+        self.exact(v)
+    }
+}
+
+/// `(v / max) as f32` in float64 (0 where `max <= 0`), mostly by a
+/// multiplication: `v * (1 / max)` is within a few float64 ulps of the
+/// rounded quotient, so both round to the same float32 unless they lie next
+/// to a float32 rounding boundary (a midpoint between two float32 values),
+/// which the low bits of the product tell; there, and for results in
+/// float32's subnormal range, the quotient is computed by division.
+#[derive(Clone, Copy)]
+struct Quotient {
+    max: f64,
+    reciprocal: f64,
+}
+
+impl Quotient {
+    fn new(max: f64) -> Self {
+        Quotient { max, reciprocal: 1.0 / max }
+    }
+
+    #[inline]
+    fn of(self, v: f32) -> f32 {
+        if !(self.max > 0.0) {
+            return 0.0;
+        }
+        let v = f64::from(v);
+        let product = v * self.reciprocal;
+        // Bits of the float64 mantissa below float32's last bit; the midpoint
+        // between two float32 values has them at 1 << 28.
+        let dropped = product.to_bits() & ((1 << 29) - 1);
+        let near_midpoint = dropped.wrapping_sub((1 << 28) - 16) <= 32;
+        if near_midpoint || product.abs() < f64::from(f32::MIN_POSITIVE) {
+            return (v / self.max) as f32;
+        }
+        product as f32
+    }
 }
 
 #[cfg(test)]
@@ -532,6 +604,64 @@ mod tests {
                     assert_eq!(f[3], (f64::from(rgb[i as usize][0]) / 255.0) as f32);
                     assert_eq!(f[6], (f64::from(p[0]) / 3.0f32 as f64) as f32);
                     assert_eq!(blocks.labels[b * 128 + k], label[i as usize]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_cell_table_equals_the_rule_for_every_coordinate() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for (size, stride, limit) in [(1.0, 0.5, 12.0), (1.0, 1.0, 9.3), (0.7, 0.3, 3.0), (1.5, 0.1, 2.05), (1.0, 0.5, 0.4)] {
+            let cells = blocks_per_axis(limit, size, stride);
+            let table = AxisCells::new(cells, size, stride, limit);
+            let mut values: Vec<f64> = (0..20_000).map(|_| f64::from(rng.random_range(-0.1..limit + 0.1) as f32)).collect();
+            // Every boundary, and the float32 values either side of it.
+            for k in 0..cells {
+                for edge in [k as f64 * stride, k as f64 * stride + size] {
+                    let e = edge as f32;
+                    values.extend([e, f32::from_bits(e.to_bits() + 1), f32::from_bits(e.to_bits().saturating_sub(1))].map(f64::from));
+                }
+            }
+            values.extend([0.0, -0.0, limit, f64::from(limit as f32)]);
+            for v in values {
+                let inside: Vec<usize> = (0..cells)
+                    .filter(|&k| {
+                        let origin = k as f64 * stride;
+                        origin <= v && v <= origin + size
+                    })
+                    .collect();
+                let span = table.span(v);
+                let (low, high) = ((span & 0xffff) as usize, (span >> 16) as usize);
+                assert_eq!((low..=high).collect::<Vec<_>>(), inside, "v = {v}, block {size}, stride {stride}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_quotient_equals_the_float64_division_rounded() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for max in [12.0f32, 9.0, 3.0, 2.999, 0.1, 1e-30, 7.123_457, 0.0, -1.0] {
+            let q = Quotient::new(f64::from(max));
+            let expected = |v: f32| if max > 0.0 { (f64::from(v) / f64::from(max)) as f32 } else { 0.0 };
+            for _ in 0..200_000 {
+                let v = if rng.random_bool(0.5) { rng.random_range(-1.0..13.0f32) } else { f32::from_bits(rng.random()) };
+                if v.is_finite() {
+                    assert_eq!(q.of(v).to_bits(), expected(v).to_bits(), "{v} / {max}");
+                }
+            }
+            // Quotients at or next to float32 midpoints: v = (m ± ulp) * max.
+            for _ in 0..20_000 {
+                let m = rng.random_range(0.0..1.0f32);
+                let mid = (f64::from(m) + f64::from(f32::from_bits(m.to_bits() + 1))) / 2.0;
+                for d in -2i32..=2 {
+                    let v = (mid * f64::from(max)) as f32;
+                    let v = f32::from_bits((v.to_bits() as i32 + d) as u32);
+                    if v.is_finite() {
+                        assert_eq!(q.of(v).to_bits(), expected(v).to_bits(), "{v} / {max}");
+                    }
                 }
             }
         }
