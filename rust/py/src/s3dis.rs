@@ -115,10 +115,11 @@ fn room_blocks<'py>(
         return Err(PyValueError::new_err(format!("label must have shape ({n},) like xyz, got {:?}", label.shape())));
     }
     let points = arrays::view_points(xyz.as_slice()?);
-    let colours: Vec<[u8; 3]> = rgb.as_slice()?.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    // A view, not a copy: [u8; 3] has alignment 1, and the shape was checked.
+    let colours: &[[u8; 3]] = bytemuck::cast_slice(rgb.as_slice()?);
     let labels = label.as_slice()?;
     let blocks = py
-        .detach(|| s3dis::room_blocks(&points, &colours, labels, &options))
+        .detach(|| s3dis::room_blocks(&points, colours, labels, &options))
         .into_py_result()?;
     Ok(blocks_tuple(py, blocks))
 }

@@ -211,19 +211,40 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
             label.len()
         )));
     }
-    if let Some(bad) = xyz.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
-        return Err(Error::invalid(format!("xyz[{bad}] = {:?} is not finite", xyz[bad])));
-    }
     let num_point = options.num_point;
     if xyz.is_empty() {
         return Ok(Blocks { num_point, ..Blocks::default() });
     }
+    // Finiteness and maxima in one parallel pass: per chunk, the first bad
+    // point (if any) and the maxima (plain comparisons, exact in float32).
+    let scanned: Vec<(Option<usize>, [f32; 3])> = parallel::install(|| {
+        xyz.par_chunks(1 << 16)
+            .enumerate()
+            .map(|(k, chunk)| {
+                let mut maxima = [f32::NEG_INFINITY; 3];
+                let mut finite = true;
+                for p in chunk {
+                    for axis in 0..3 {
+                        let v = p[axis];
+                        finite &= v.is_finite();
+                        if v > maxima[axis] {
+                            maxima[axis] = v;
+                        }
+                    }
+                }
+                let bad = if finite { None } else { chunk.iter().position(|p| !p.iter().all(|v| v.is_finite())).map(|i| (k << 16) + i) };
+                (bad, maxima)
+            })
+            .collect()
+    })?;
+    if let Some(bad) = scanned.iter().find_map(|&(bad, _)| bad) {
+        return Err(Error::invalid(format!("xyz[{bad}] = {:?} is not finite", xyz[bad])));
+    }
     let mut maxima = [f64::NEG_INFINITY; 3];
-    for p in xyz {
+    for (_, chunk_maxima) in &scanned {
         for axis in 0..3 {
-            // Plain comparisons: the points are finite (checked above), and
-            // f64::max's NaN handling costs a branch per value.
-            let v = f64::from(p[axis]);
+            // In chunk order, as a serial scan would take them.
+            let v = f64::from(chunk_maxima[axis]);
             if v > maxima[axis] {
                 maxima[axis] = v;
             }
@@ -432,7 +453,7 @@ struct AxisCells {
 
 impl AxisCells {
     const NEAR_BOUNDARY: u32 = u32::MAX;
-    const BINS: usize = 1 << 14;
+    const BINS: usize = 1 << 12;
 
     fn new(cells: usize, block_size: f64, stride: f64, limit: f64) -> Self {
         let origin: Vec<f64> = (0..cells).map(|k| k as f64 * stride).collect();
@@ -443,10 +464,11 @@ impl AxisCells {
             table.inverse_width = 1.0 / width;
             // Bin b holds the coordinates v with trunc(v / width) = b, up to
             // rounding; [b - 1, b + 2) * width covers them with room to spare.
+            // edges[e] is the range at (e - 1) * width.
+            let edges: Vec<u32> = (0..=Self::BINS + 3).map(|e| table.exact((e as f64 - 1.0) * width)).collect();
             table.bins = (0..=Self::BINS)
                 .map(|b| {
-                    let below = table.exact((b as f64 - 1.0) * width);
-                    let above = table.exact((b as f64 + 2.0) * width);
+                    let (below, above) = (edges[b], edges[b + 3]);
                     if below == above {
                         below
                     } else {

@@ -3,7 +3,7 @@
 use std::str::FromStr;
 
 use rand::seq::index;
-use rand::Rng;
+use rand::{Rng, RngCore};
 
 use crate::error::{Error, Result};
 use crate::random;
@@ -52,10 +52,10 @@ pub fn resample(n: usize, num_point: usize, seed: u64, mode: ResampleMode) -> Re
     let indices = match mode {
         ResampleMode::PointNet if n == num_point => (0..n).map(as_i64).collect(),
         ResampleMode::PointNet if n > num_point => {
-            (0..num_point).map(|_| rng.random_range(0..n) as i64).collect()
+            (0..num_point).map(|_| below(&mut rng, n) as i64).collect()
         }
         ResampleMode::PointNet => {
-            let extra = (0..num_point - n).map(|_| rng.random_range(0..n) as i64);
+            let extra = (0..num_point - n).map(|_| below(&mut rng, n) as i64);
             (0..n).map(as_i64).chain(extra).collect()
         }
         ResampleMode::NoReplacement if n >= num_point => {
@@ -74,9 +74,41 @@ pub fn resample(n: usize, num_point: usize, seed: u64, mode: ResampleMode) -> Re
     Ok(indices)
 }
 
+/// `rng.random_range(0..n)`, inlined: for `n < 2^32` rand 0.9 draws a
+/// `u32` and takes the high half of its product with `n`, with one more draw
+/// to correct the rare biased case (`UniformInt::<u32>::sample_single`);
+/// the same arithmetic here, so the indices are the same (a test checks it in
+/// lockstep against rand), without a call and its checks per index.
+#[inline]
+fn below(rng: &mut random::Generator, n: usize) -> usize {
+    if n > u32::MAX as usize {
+        return rng.random_range(0..n);
+    }
+    let range = n as u32;
+    let product = u64::from(rng.next_u32()) * u64::from(range);
+    let (mut result, low) = ((product >> 32) as u32, product as u32);
+    if low > range.wrapping_neg() {
+        let correction = ((u64::from(rng.next_u32()) * u64::from(range)) >> 32) as u32;
+        result += u32::from(low.checked_add(correction).is_none());
+    }
+    result as usize
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn inlined_draws_equal_rands_random_range() {
+        for seed in 0..20u64 {
+            for n in [1usize, 2, 3, 7, 100, 4095, 4097, 10_000, 65_537, 1 << 20, 3_000_000_019, u32::MAX as usize, 1 << 40] {
+                let (mut ours, mut theirs) = (random::generator(seed, 0), random::generator(seed, 0));
+                for _ in 0..2_000 {
+                    assert_eq!(below(&mut ours, n), theirs.random_range(0..n), "seed {seed}, n {n}");
+                }
+            }
+        }
+    }
 
     fn counts(indices: &[i64], n: usize) -> Vec<usize> {
         let mut c = vec![0; n];
