@@ -89,7 +89,14 @@ pub fn points<'py>(
 
 /// Rejects NaN and inf, naming the first offending element.
 pub fn check_finite(values: &[f32], name: &str, shape: &[usize]) -> PyResult<()> {
-    if let Some(flat) = values.iter().position(|v| !v.is_finite()) {
+    // Whole blocks first (a loop without an early exit vectorises), and the
+    // first bad value only once a block has one.
+    const BLOCK: usize = 4096;
+    let first_bad = values
+        .chunks(BLOCK)
+        .position(|block| !block.iter().fold(true, |ok, v| ok & v.is_finite()))
+        .and_then(|b| values[b * BLOCK..].iter().position(|v| !v.is_finite()).map(|i| b * BLOCK + i));
+    if let Some(flat) = first_bad {
         let mut index = Vec::with_capacity(shape.len());
         let mut rest = flat;
         for &dim in shape.iter().rev() {
