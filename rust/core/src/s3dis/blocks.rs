@@ -324,7 +324,7 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
 
     // Sampled points are read in random order: one 16-byte record per point
     // costs one cache miss where three separate arrays would cost three.
-    let packed: Vec<([f32; 3], [u8; 4])> = parallel::install(|| {
+    let packed: Vec<Record> = parallel::install(|| {
         xyz.par_iter()
             .zip(rgb.par_iter())
             .zip(label.par_iter())
@@ -360,7 +360,7 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
             .enumerate()
             .map_init(
                 || (Vec::new(), Vec::new()),
-                |(inside, sampled): &mut (Vec<u32>, Vec<([f32; 3], [u8; 4])>), (b, ((features, labels), indices))| -> Result<()> {
+                |(inside, sampled): &mut (Vec<u32>, Vec<Record>), (b, ((features, labels), indices))| -> Result<()> {
                     let (cell, n) = kept[b];
                     // The block's members, in index order, in one buffer.
                     inside.clear();
@@ -411,6 +411,9 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
     })??;
     Ok(blocks)
 }
+
+/// A point as sampling reads it: xyz, then colour and class.
+type Record = ([f32; 3], [u8; 4]);
 
 /// The members of one chunk of points, sorted by cell: cell `c`'s run is
 /// `members[starts[c]..starts[c + 1]]` (the last one runs to the end).
@@ -514,17 +517,19 @@ impl AxisCells {
 #[derive(Clone, Copy)]
 struct Quotient {
     max: f64,
+    /// `max > 0`; otherwise every quotient is 0.
+    positive: bool,
     reciprocal: f64,
 }
 
 impl Quotient {
     fn new(max: f64) -> Self {
-        Quotient { max, reciprocal: 1.0 / max }
+        Quotient { max, positive: max > 0.0, reciprocal: 1.0 / max }
     }
 
     #[inline]
     fn of(self, v: f32) -> f32 {
-        if !(self.max > 0.0) {
+        if !self.positive {
             return 0.0;
         }
         let v = f64::from(v);
