@@ -14,51 +14,14 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::parallel;
-use crate::sampling::{resample, ResampleMode};
+use crate::sampling::resample;
 
 /// Channels per point of a block's features.
 pub const CHANNELS: usize = 9;
 
-/// How a block of `count` points is brought to `num_point`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Sampling {
-    /// Distinct points when the block has enough; otherwise every point, then
-    /// copies spread evenly. No point is over-represented by chance.
-    NoReplacement,
-    /// PointNet's `sample_data`: with replacement when the block has more than
-    /// `num_point`, all points plus random duplicates when it has fewer.
-    PointNet,
-}
-
-impl Sampling {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Sampling::NoReplacement => "no-replacement",
-            Sampling::PointNet => "pointnet",
-        }
-    }
-
-    fn mode(self) -> ResampleMode {
-        match self {
-            Sampling::NoReplacement => ResampleMode::NoReplacement,
-            Sampling::PointNet => ResampleMode::PointNet,
-        }
-    }
-}
-
-impl FromStr for Sampling {
-    type Err = Error;
-
-    fn from_str(text: &str) -> Result<Self> {
-        match text {
-            "no-replacement" => Ok(Sampling::NoReplacement),
-            "pointnet" => Ok(Sampling::PointNet),
-            other => Err(Error::invalid(format!(
-                "unknown sampling {other:?}; use \"no-replacement\" or \"pointnet\""
-            ))),
-        }
-    }
-}
+/// How a block of `count` points is brought to `num_point`: the rules of
+/// [`resample`] (`NoReplacement`, or PointNet's `sample_data`).
+pub use crate::sampling::ResampleMode as Sampling;
 
 /// The 9 channels of a block point. Both layouts are
 /// `[cx, cy, z, r, g, b, x/max_x, y/max_y, z/max_z]` with colour in [0, 1] and
@@ -368,7 +331,7 @@ pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &Bl
                     for list in &chunk_lists {
                         inside.extend_from_slice(list.run(cell));
                     }
-                    let picks = resample(n, num_point, block_seed(options.seed, cell), options.sampling.mode())?;
+                    let picks = resample(n, num_point, block_seed(options.seed, cell), options.sampling)?;
                     // One random pass gathers the sampled records, in a loop
                     // that does nothing else, so that many reads are in flight
                     // at once; the features are then written from this

@@ -23,6 +23,16 @@ pub enum ResampleMode {
     PointNet,
 }
 
+impl ResampleMode {
+    /// The name users pass (`"no-replacement"`, `"pointnet"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ResampleMode::NoReplacement => "no-replacement",
+            ResampleMode::PointNet => "pointnet",
+        }
+    }
+}
+
 impl FromStr for ResampleMode {
     type Err = Error;
 
