@@ -38,7 +38,7 @@ def test_pointnet_mode_is_pointnets_sample_data():
     assert len(np.unique(down)) < 4096
 
 
-def test_draws_are_uniform(rng=np.random.default_rng(0)):
+def test_draws_are_uniform():
     counts = np.zeros(50)
     for seed in range(400):
         counts += np.bincount(c3.resample(50, 10, seed=seed), minlength=50)

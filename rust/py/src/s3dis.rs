@@ -71,6 +71,28 @@ fn blocks_tuple(
     )
 }
 
+/// `BlockOptions` from the keyword arguments `room_blocks` and `split_room`
+/// share; unknown `sampling` / `features` names are a `ValueError`.
+fn block_options(
+    block_size: f64,
+    stride: f64,
+    num_point: usize,
+    min_points: usize,
+    sampling: &str,
+    features: &str,
+    seed: u64,
+) -> PyResult<BlockOptions> {
+    Ok(BlockOptions {
+        block_size,
+        stride,
+        num_point,
+        min_points,
+        sampling: sampling.parse().into_py_result()?,
+        features: features.parse().into_py_result()?,
+        seed,
+    })
+}
+
 /// Cuts a room into blocks; see `contextnet3d.s3dis.room_blocks`.
 /// Returns (features, labels, indices, origins, counts).
 #[pyfunction]
@@ -95,15 +117,7 @@ fn room_blocks<'py>(
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray1<i64>>,
 )> {
-    let options = BlockOptions {
-        block_size,
-        stride,
-        num_point,
-        min_points,
-        sampling: sampling.parse().into_py_result()?,
-        features: features.parse().into_py_result()?,
-        seed,
-    };
+    let options = block_options(block_size, stride, num_point, min_points, sampling, features, seed)?;
     let xyz = arrays::points(xyz, "xyz", &[2])?;
     let rgb = arrays::contiguous::<u8>(rgb, "rgb", arrays::INTEGER, "uint8")?;
     let label = arrays::contiguous::<u8>(label, "label", arrays::INTEGER, "uint8")?;
@@ -188,15 +202,7 @@ fn split_room<'py>(
     seed: u64,
     on_bad_line: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let options = BlockOptions {
-        block_size,
-        stride,
-        num_point,
-        min_points,
-        sampling: sampling.parse().into_py_result()?,
-        features: features.parse().into_py_result()?,
-        seed,
-    };
+    let options = block_options(block_size, stride, num_point, min_points, sampling, features, seed)?;
     let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
     let room = source(room);
     let done = py.detach(|| prepare::split_room(&room, &out, &options, policy)).into_py_result()?;

@@ -8,7 +8,7 @@ use std::time::Instant;
 use contextnet3d_core::s3dis::prepare;
 use contextnet3d_core::Result;
 
-use super::{finish, for_each_room, output_folder, OnBadLine};
+use super::{finish, for_each_room, output_folder, RoomSelection};
 
 /// Parse raw rooms once into memory-mappable room files.
 #[derive(Debug, clap::Args)]
@@ -17,19 +17,15 @@ pub struct Args {
     raw: PathBuf,
     /// Output folder (created; rooms already there are kept).
     out: PathBuf,
-    /// Only these areas, e.g. 1,2,5.
-    #[arg(long, value_delimiter = ',')]
-    areas: Vec<u32>,
-    /// Lines no repair makes valid: fail the room, or skip them.
-    #[arg(long, value_enum, default_value = "error")]
-    on_bad_line: OnBadLine,
+    #[command(flatten)]
+    rooms: RoomSelection,
 }
 
 pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
     let start = Instant::now();
-    let rooms = prepare::find_rooms(&args.raw, &args.areas)?;
+    let rooms = args.rooms.find(&args.raw)?;
     let out = output_folder(&args.out)?;
-    let policy = args.on_bad_line.into();
+    let policy = args.rooms.policy();
     let (done, failed) = for_each_room(&rooms, quiet, |source| prepare::collect_room(source, &out, policy));
     finish(&out, &done, &failed, "collect", start.elapsed().as_secs_f64())
 }

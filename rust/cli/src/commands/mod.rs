@@ -46,6 +46,29 @@ enum OnBadLine {
     Skip,
 }
 
+/// Which rooms to read and what to do with bad lines: shared by `collect`
+/// and `split`.
+#[derive(Debug, clap::Args)]
+struct RoomSelection {
+    /// Only these areas, e.g. 1,2,5.
+    #[arg(long, value_delimiter = ',')]
+    areas: Vec<u32>,
+    /// Lines no repair makes valid: fail the room, or skip them.
+    #[arg(long, value_enum, default_value = "error")]
+    on_bad_line: OnBadLine,
+}
+
+impl RoomSelection {
+    /// The rooms under `input`, in (area, name) order.
+    fn find(&self, input: &Path) -> Result<Vec<RoomSource>> {
+        prepare::find_rooms(input, &self.areas)
+    }
+
+    fn policy(&self) -> BadLinePolicy {
+        self.on_bad_line.into()
+    }
+}
+
 impl From<OnBadLine> for BadLinePolicy {
     fn from(value: OnBadLine) -> Self {
         match value {

@@ -9,7 +9,7 @@ use clap::ValueEnum;
 use contextnet3d_core::s3dis::{manifest, prepare, BlockOptions, Features, Sampling};
 use contextnet3d_core::Result;
 
-use super::{finish, for_each_room, output_folder, OnBadLine};
+use super::{finish, for_each_room, output_folder, RoomSelection};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum SamplingArg {
@@ -52,12 +52,8 @@ pub struct Args {
     features: FeaturesArg,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Only these areas, e.g. 1,2,5.
-    #[arg(long, value_delimiter = ',')]
-    areas: Vec<u32>,
-    /// Lines no repair makes valid: fail the room, or skip them.
-    #[arg(long, value_enum, default_value = "error")]
-    on_bad_line: OnBadLine,
+    #[command(flatten)]
+    rooms: RoomSelection,
 }
 
 pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
@@ -78,9 +74,9 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
         seed: args.seed,
     };
     options.validate()?;
-    let rooms = prepare::find_rooms(&args.input, &args.areas)?;
+    let rooms = args.rooms.find(&args.input)?;
     let out = output_folder(&args.out)?;
-    let policy = args.on_bad_line.into();
+    let policy = args.rooms.policy();
     let (done, failed) = for_each_room(&rooms, quiet, |source| prepare::split_room(source, &out, &options, policy));
     manifest::write_manifest(&out.join(prepare::MANIFEST), &prepare::manifest(&done))?;
     finish(&out, &done, &failed, "split", start.elapsed().as_secs_f64())

@@ -57,6 +57,26 @@ pub struct RoomDone {
     pub report: Vec<ReportEntry>,
 }
 
+impl RoomDone {
+    /// The record of one room; block origins and counts are added by `split`.
+    fn new(source: &RoomSource, outcome: Outcome, output: PathBuf, points: u64, report: Vec<ReportEntry>) -> Self {
+        RoomDone {
+            area: source.area.clone(),
+            name: source.name.clone(),
+            outcome,
+            output,
+            points,
+            origins: Vec::new(),
+            counts: Vec::new(),
+            report,
+        }
+    }
+
+    fn with_blocks(self, origins: Vec<[f64; 2]>, counts: Vec<i64>) -> Self {
+        RoomDone { origins, counts, ..self }
+    }
+}
+
 fn area_number(name: &str) -> Option<u32> {
     name.strip_prefix("Area_")?.parse().ok()
 }
@@ -224,16 +244,7 @@ pub fn collect_room(source: &RoomSource, out: &Path, policy: BadLinePolicy) -> R
     match existing(&path, "room")? {
         Some(Ok(header)) => {
             let points = header.array("label").map_or(0, |a| a.shape[0] as u64);
-            return Ok(RoomDone {
-                area: source.area.clone(),
-                name: source.name.clone(),
-                outcome: Outcome::Skipped,
-                output,
-                points,
-                origins: Vec::new(),
-                counts: Vec::new(),
-                report: report_of(&header),
-            });
+            return Ok(RoomDone::new(source, Outcome::Skipped, output, points, report_of(&header)));
         }
         Some(Err(why)) => outcome = Outcome::Redone(why),
         None => {}
@@ -243,16 +254,7 @@ pub fn collect_room(source: &RoomSource, out: &Path, policy: BadLinePolicy) -> R
     }
     let room = load_source(source, policy)?;
     write_room_file(&path, &room, &source.path)?;
-    Ok(RoomDone {
-        area: source.area.clone(),
-        name: source.name.clone(),
-        outcome,
-        output,
-        points: room.len() as u64,
-        origins: Vec::new(),
-        counts: Vec::new(),
-        report: room.report,
-    })
+    Ok(RoomDone::new(source, outcome, output, room.len() as u64, room.report))
 }
 
 /// The parameters recorded in a shard, compared on rerun.
@@ -303,16 +305,11 @@ pub fn split_room(source: &RoomSource, out: &Path, options: &BlockOptions, polic
                 let counts_info = header.array("counts").cloned();
                 if let (Some(o), Some(c)) = (origins_info, counts_info) {
                     let origins = store::f64_values(&store::read_array(&path, &o)?);
-                    return Ok(RoomDone {
-                        area: source.area.clone(),
-                        name: source.name.clone(),
-                        outcome: Outcome::Skipped,
-                        output,
-                        points: header.meta("points").and_then(|p| p.parse().ok()).unwrap_or(0),
-                        origins: origins.chunks_exact(2).map(|o| [o[0], o[1]]).collect(),
-                        counts: store::i64_values(&store::read_array(&path, &c)?),
-                        report: report_of(&header),
-                    });
+                    let points = header.meta("points").and_then(|p| p.parse().ok()).unwrap_or(0);
+                    return Ok(RoomDone::new(source, Outcome::Skipped, output, points, report_of(&header)).with_blocks(
+                        origins.chunks_exact(2).map(|o| [o[0], o[1]]).collect(),
+                        store::i64_values(&store::read_array(&path, &c)?),
+                    ));
                 }
                 outcome = Outcome::Redone("the shard lacks its block table".into());
             } else {
@@ -325,16 +322,7 @@ pub fn split_room(source: &RoomSource, out: &Path, options: &BlockOptions, polic
     let room = load_source(source, policy)?;
     let blocks = room_blocks(&room.xyz, &room.rgb, &room.label, options)?;
     write_shard(&path, &room, &blocks, options, &source.path)?;
-    Ok(RoomDone {
-        area: source.area.clone(),
-        name: source.name.clone(),
-        outcome,
-        output,
-        points: room.len() as u64,
-        origins: blocks.origins,
-        counts: blocks.counts,
-        report: room.report,
-    })
+    Ok(RoomDone::new(source, outcome, output, room.len() as u64, room.report).with_blocks(blocks.origins, blocks.counts))
 }
 
 /// The manifest: one row per block.
