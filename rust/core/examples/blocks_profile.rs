@@ -3,7 +3,7 @@
 //! checked to keep results bit-identical.
 //!
 //!     cargo run --release -p contextnet3d-core --example blocks_profile [points] [repeats] [threads]
-use contextnet3d_core::s3dis::blocks::{room_blocks, BlockOptions, Features, Sampling};
+use contextnet3d_core::s3dis::blocks::{room_blocks, BlockOptions, BlockPlan, Blocks, Features, Sampling};
 use rand::{Rng, SeedableRng};
 
 fn fnv(hash: &mut u64, bytes: &[u8]) {
@@ -47,16 +47,28 @@ fn main() {
     }
     println!("checksum {hash:016x}");
     let options = BlockOptions { stride: 0.5, sampling: Sampling::PointNet, ..Default::default() };
-    let mut times = Vec::new();
+    // The two steps apart, into one output reused across runs (as a caller
+    // that owns its buffers would), then the whole call with a fresh output.
+    let (mut plans, mut fills, mut wholes) = (Vec::new(), Vec::new(), Vec::new());
+    let mut output: Option<Blocks> = None;
     for _ in 0..repeats {
+        let t = std::time::Instant::now();
+        let plan = BlockPlan::new(&xyz, &rgb, &label, &options).unwrap();
+        plans.push(t.elapsed().as_secs_f64() * 1e3);
+        let out = output.get_or_insert_with(|| room_blocks(&xyz, &rgb, &label, &options).unwrap());
+        let t = std::time::Instant::now();
+        plan.fill(&mut out.features, &mut out.labels, &mut out.indices).unwrap();
+        fills.push(t.elapsed().as_secs_f64() * 1e3);
         let t = std::time::Instant::now();
         let b = room_blocks(&xyz, &rgb, &label, &options).unwrap();
         std::hint::black_box(&b);
         drop(b);
-        times.push(t.elapsed().as_secs_f64() * 1e3);
+        wholes.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    times.sort_by(f64::total_cmp);
-    if !times.is_empty() {
-        println!("{} blocks run(s): best {:.1} ms, median {:.1} ms", repeats, times[0], times[times.len() / 2]);
+    for (name, mut times) in [("bucketing (BlockPlan::new)", plans), ("sampling (fill, output reused)", fills), ("room_blocks, fresh output", wholes)] {
+        times.sort_by(f64::total_cmp);
+        if !times.is_empty() {
+            println!("{name}: {repeats} run(s), best {:.1} ms, median {:.1} ms", times[0], times[times.len() / 2]);
+        }
     }
 }

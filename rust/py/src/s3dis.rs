@@ -4,9 +4,10 @@
 use std::path::PathBuf;
 
 use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone, RoomSource};
-use contextnet3d_core::s3dis::{self, BadLinePolicy, BlockOptions, Blocks, ReportEntry, Room};
-use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyUntypedArrayMethods};
+use contextnet3d_core::s3dis::blocks::BlockPlan;
+use contextnet3d_core::s3dis::{self, BadLinePolicy, BlockOptions, ReportEntry, Room};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -48,27 +49,6 @@ fn load_room<'py>(py: Python<'py>, room_dir: PathBuf, on_bad_line: &str) -> PyRe
     let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
     let room = py.detach(|| s3dis::load_room(&room_dir, policy)).into_py_result()?;
     room_dict(py, room)
-}
-
-#[allow(clippy::type_complexity)]
-fn blocks_tuple(
-    py: Python<'_>,
-    blocks: Blocks,
-) -> (
-    Bound<'_, PyArray3<f32>>,
-    Bound<'_, PyArray2<u8>>,
-    Bound<'_, PyArray2<i64>>,
-    Bound<'_, PyArray2<f64>>,
-    Bound<'_, PyArray1<i64>>,
-) {
-    let (b, n) = (blocks.len(), blocks.num_point);
-    (
-        Array3::from_shape_vec((b, n, s3dis::blocks::CHANNELS), blocks.features).expect("B x N x 9").into_pyarray(py),
-        Array2::from_shape_vec((b, n), blocks.labels).expect("B x N").into_pyarray(py),
-        Array2::from_shape_vec((b, n), blocks.indices).expect("B x N").into_pyarray(py),
-        rows(blocks.origins).into_pyarray(py),
-        Array1::from(blocks.counts).into_pyarray(py),
-    )
 }
 
 /// `BlockOptions` from the keyword arguments `room_blocks` and `split_room`
@@ -132,10 +112,21 @@ fn room_blocks<'py>(
     // A view, not a copy: [u8; 3] has alignment 1, and the shape was checked.
     let colours: &[[u8; 3]] = bytemuck::cast_slice(rgb.as_slice()?);
     let labels = label.as_slice()?;
-    let blocks = py
-        .detach(|| s3dis::room_blocks(&points, colours, labels, &options))
-        .into_py_result()?;
-    Ok(blocks_tuple(py, blocks))
+    let plan = py.detach(|| BlockPlan::new(&points, colours, labels, &options)).into_py_result()?;
+    // numpy allocates the output: for large arrays it asks the kernel for
+    // huge pages, which makes faulting in the fresh memory several times
+    // cheaper than a Vec's 4 KiB pages (see BlockPlan).
+    let (b, n) = (plan.len(), options.num_point);
+    let features = PyArray3::<f32>::zeros(py, [b, n, s3dis::blocks::CHANNELS], false);
+    let block_labels = PyArray2::<u8>::zeros(py, [b, n], false);
+    let indices = PyArray2::<i64>::zeros(py, [b, n], false);
+    {
+        let (mut f, mut l, mut i) = (features.readwrite(), block_labels.readwrite(), indices.readwrite());
+        let (f, l, i) = (f.as_slice_mut()?, l.as_slice_mut()?, i.as_slice_mut()?);
+        py.detach(|| plan.fill(f, l, i)).into_py_result()?;
+    }
+    let origins = rows(plan.origins().to_vec()).into_pyarray(py);
+    Ok((features, block_labels, indices, origins, Array1::from(plan.counts()).into_pyarray(py)))
 }
 
 /// A room to prepare, as Python sees it: (area, name, path, cached).

@@ -165,214 +165,278 @@ pub fn block_seed(seed: u64, cell: usize) -> u64 {
 
 /// Cuts a room (xyz shifted to the origin) into blocks.
 pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &BlockOptions) -> Result<Blocks> {
-    options.validate()?;
-    if rgb.len() != xyz.len() || label.len() != xyz.len() {
-        return Err(Error::invalid(format!(
-            "xyz, rgb and label must hold the same number of points, got {}, {} and {}",
-            xyz.len(),
-            rgb.len(),
-            label.len()
-        )));
-    }
-    let num_point = options.num_point;
-    if xyz.is_empty() {
-        return Ok(Blocks { num_point, ..Blocks::default() });
-    }
-    // Finiteness and maxima in one parallel pass: per chunk, the first bad
-    // point (if any) and the maxima (plain comparisons, exact in float32).
-    let scanned: Vec<(Option<usize>, [f32; 3])> = parallel::install(|| {
-        xyz.par_chunks(1 << 16)
-            .enumerate()
-            .map(|(k, chunk)| {
-                let mut maxima = [f32::NEG_INFINITY; 3];
-                let mut finite = true;
-                for p in chunk {
-                    for axis in 0..3 {
-                        let v = p[axis];
-                        finite &= v.is_finite();
-                        if v > maxima[axis] {
-                            maxima[axis] = v;
-                        }
-                    }
-                }
-                let bad = if finite { None } else { chunk.iter().position(|p| !p.iter().all(|v| v.is_finite())).map(|i| (k << 16) + i) };
-                (bad, maxima)
-            })
-            .collect()
-    })?;
-    if let Some(bad) = scanned.iter().find_map(|&(bad, _)| bad) {
-        return Err(Error::invalid(format!("xyz[{bad}] = {:?} is not finite", xyz[bad])));
-    }
-    let mut maxima = [f64::NEG_INFINITY; 3];
-    for (_, chunk_maxima) in &scanned {
-        for axis in 0..3 {
-            // In chunk order, as a serial scan would take them.
-            let v = f64::from(chunk_maxima[axis]);
-            if v > maxima[axis] {
-                maxima[axis] = v;
-            }
-        }
-    }
-    let (block_size, stride) = (options.block_size, options.stride);
-    let nx = blocks_per_axis(maxima[0], block_size, stride);
-    let ny = blocks_per_axis(maxima[1], block_size, stride);
-    let cells = nx.checked_mul(ny).filter(|&c| c <= 1 << 32).ok_or_else(|| {
-        Error::invalid(format!(
-            "a {nx} x {ny} grid of blocks is too large; is the room in metres and shifted to the origin?"
-        ))
-    })?;
-    if nx > usize::from(u16::MAX) || ny > usize::from(u16::MAX) {
-        return Err(Error::invalid(format!(
-            "a {nx} x {ny} grid of blocks is too large (at most 65535 per axis); is the room in metres?"
-        )));
-    }
-    let x_cells = AxisCells::new(nx, block_size, stride, maxima[0]);
-    let y_cells = AxisCells::new(ny, block_size, stride, maxima[1]);
+    let plan = BlockPlan::new(xyz, rgb, label, options)?;
+    let rows = plan.len() * options.num_point;
+    let mut blocks = Blocks {
+        num_point: options.num_point,
+        features: vec![0.0; rows * CHANNELS],
+        labels: vec![0; rows],
+        indices: vec![0; rows],
+        origins: plan.origins().to_vec(),
+        counts: plan.counts(),
+    };
+    plan.fill(&mut blocks.features, &mut blocks.labels, &mut blocks.indices)?;
+    Ok(blocks)
+}
 
-    // A parallel counting sort of (point, cell) memberships: the points are
-    // cut into chunks, and each chunk sorts its own memberships by cell
-    // (count, prefix sum, fill), in point order. A block's members are then
-    // its runs in every chunk, concatenated in chunk order: increasing index
-    // order, whatever the number of threads. Each chunk's cell ranges are
-    // computed once, kept in a chunk-sized buffer that stays in cache for the
-    // second pass.
-    const CHUNKS: usize = 16;
-    let chunk_len = xyz.len().div_ceil(CHUNKS).max(1);
-    let chunk_lists: Vec<ChunkMembers> = parallel::install(|| {
-        xyz.par_chunks(chunk_len)
-            .enumerate()
-            .map(|(k, chunk)| {
-                let mut counts = vec![0u32; cells + 1];
-                let spans: Vec<u64> = chunk
-                    .iter()
-                    .map(|p| {
-                        let span = u64::from(x_cells.span(f64::from(p[0]))) | u64::from(y_cells.span(f64::from(p[1]))) << 32;
-                        let (xl, xh, yl, yh) = unpack(span);
-                        for i in xl..=xh {
-                            let row = &mut counts[i * ny..i * ny + ny];
-                            for count in &mut row[yl..=yh] {
-                                *count += 1;
+/// A room's blocks, found but not yet sampled: the kept grid cells and their
+/// members. The split is in two steps so that a caller can allocate the
+/// output once the number of blocks is known: the Python extension has numpy
+/// allocate it, and numpy asks the kernel for huge pages, where faulting in
+/// 58 MB of fresh 4 KiB pages cost a quarter of the split of a 1 M-point room.
+pub struct BlockPlan<'a> {
+    xyz: &'a [[f32; 3]],
+    rgb: &'a [[u8; 3]],
+    label: &'a [u8],
+    options: BlockOptions,
+    maxima: [f64; 3],
+    chunk_lists: Vec<ChunkMembers>,
+    /// Cells kept, in PointNet's order (x outer, y inner), with their counts.
+    kept: Vec<(usize, usize)>,
+    origins: Vec<[f64; 2]>,
+}
+
+impl<'a> BlockPlan<'a> {
+    /// Buckets the points of a room (xyz shifted to the origin) by block.
+    pub fn new(xyz: &'a [[f32; 3]], rgb: &'a [[u8; 3]], label: &'a [u8], options: &BlockOptions) -> Result<Self> {
+        let options = *options;
+        options.validate()?;
+        if rgb.len() != xyz.len() || label.len() != xyz.len() {
+            return Err(Error::invalid(format!(
+                "xyz, rgb and label must hold the same number of points, got {}, {} and {}",
+                xyz.len(),
+                rgb.len(),
+                label.len()
+            )));
+        }
+        let empty = |maxima| BlockPlan { xyz, rgb, label, options, maxima, chunk_lists: Vec::new(), kept: Vec::new(), origins: Vec::new() };
+        if xyz.is_empty() {
+            return Ok(empty([0.0; 3]));
+        }
+        // Finiteness and maxima in one parallel pass: per chunk, the first bad
+        // point (if any) and the maxima (plain comparisons, exact in float32).
+        let scanned: Vec<(Option<usize>, [f32; 3])> = parallel::install(|| {
+            xyz.par_chunks(1 << 16)
+                .enumerate()
+                .map(|(k, chunk)| {
+                    let mut maxima = [f32::NEG_INFINITY; 3];
+                    let mut finite = true;
+                    for p in chunk {
+                        for axis in 0..3 {
+                            let v = p[axis];
+                            finite &= v.is_finite();
+                            if v > maxima[axis] {
+                                maxima[axis] = v;
                             }
                         }
-                        span
-                    })
-                    .collect();
-                // counts[c] becomes the start of cell c's run; the fill below
-                // advances it to the end, i.e. the next cell's start.
-                let mut total = 0u32;
-                for count in counts.iter_mut() {
-                    let n = *count;
-                    *count = total;
-                    total += n;
+                    }
+                    let bad = if finite { None } else { chunk.iter().position(|p| !p.iter().all(|v| v.is_finite())).map(|i| (k << 16) + i) };
+                    (bad, maxima)
+                })
+                .collect()
+        })?;
+        if let Some(bad) = scanned.iter().find_map(|&(bad, _)| bad) {
+            return Err(Error::invalid(format!("xyz[{bad}] = {:?} is not finite", xyz[bad])));
+        }
+        let mut maxima = [f64::NEG_INFINITY; 3];
+        for (_, chunk_maxima) in &scanned {
+            for axis in 0..3 {
+                // In chunk order, as a serial scan would take them.
+                let v = f64::from(chunk_maxima[axis]);
+                if v > maxima[axis] {
+                    maxima[axis] = v;
                 }
-                let mut starts = counts.clone();
-                let mut members = vec![0u32; total as usize];
-                let base = (k * chunk_len) as u32;
-                for (offset, &span) in spans.iter().enumerate() {
-                    let (xl, xh, yl, yh) = unpack(span);
-                    for i in xl..=xh {
-                        let row = &mut counts[i * ny + yl..=i * ny + yh];
-                        for cursor in row {
-                            members[*cursor as usize] = base + offset as u32;
-                            *cursor += 1;
+            }
+        }
+        let (block_size, stride) = (options.block_size, options.stride);
+        let nx = blocks_per_axis(maxima[0], block_size, stride);
+        let ny = blocks_per_axis(maxima[1], block_size, stride);
+        let cells = nx.checked_mul(ny).filter(|&c| c <= 1 << 32).ok_or_else(|| {
+            Error::invalid(format!(
+                "a {nx} x {ny} grid of blocks is too large; is the room in metres and shifted to the origin?"
+            ))
+        })?;
+        if nx > usize::from(u16::MAX) || ny > usize::from(u16::MAX) {
+            return Err(Error::invalid(format!(
+                "a {nx} x {ny} grid of blocks is too large (at most 65535 per axis); is the room in metres?"
+            )));
+        }
+        let x_cells = AxisCells::new(nx, block_size, stride, maxima[0]);
+        let y_cells = AxisCells::new(ny, block_size, stride, maxima[1]);
+
+        // A parallel counting sort of (point, cell) memberships: the points are
+        // cut into chunks, and each chunk sorts its own memberships by cell
+        // (count, prefix sum, fill), in point order. A block's members are then
+        // its runs in every chunk, concatenated in chunk order: increasing index
+        // order, whatever the number of threads. Each chunk's cell ranges are
+        // computed once, kept in a chunk-sized buffer that stays in cache for the
+        // second pass.
+        const CHUNKS: usize = 16;
+        let chunk_len = xyz.len().div_ceil(CHUNKS).max(1);
+        let chunk_lists: Vec<ChunkMembers> = parallel::install(|| {
+            xyz.par_chunks(chunk_len)
+                .enumerate()
+                .map(|(k, chunk)| {
+                    let mut counts = vec![0u32; cells + 1];
+                    let spans: Vec<u64> = chunk
+                        .iter()
+                        .map(|p| {
+                            let span = u64::from(x_cells.span(f64::from(p[0]))) | u64::from(y_cells.span(f64::from(p[1]))) << 32;
+                            let (xl, xh, yl, yh) = unpack(span);
+                            for i in xl..=xh {
+                                let row = &mut counts[i * ny..i * ny + ny];
+                                for count in &mut row[yl..=yh] {
+                                    *count += 1;
+                                }
+                            }
+                            span
+                        })
+                        .collect();
+                    // counts[c] becomes the start of cell c's run; the fill below
+                    // advances it to the end, i.e. the next cell's start.
+                    let mut total = 0u32;
+                    for count in counts.iter_mut() {
+                        let n = *count;
+                        *count = total;
+                        total += n;
+                    }
+                    let mut starts = counts.clone();
+                    let mut members = vec![0u32; total as usize];
+                    let base = (k * chunk_len) as u32;
+                    for (offset, &span) in spans.iter().enumerate() {
+                        let (xl, xh, yl, yh) = unpack(span);
+                        for i in xl..=xh {
+                            let row = &mut counts[i * ny + yl..=i * ny + yh];
+                            for cursor in row {
+                                members[*cursor as usize] = base + offset as u32;
+                                *cursor += 1;
+                            }
                         }
                     }
-                }
-                starts.truncate(cells);
-                ChunkMembers { starts, members }
-            })
-            .collect()
-    })?;
-    let cell_count = |c: usize| chunk_lists.iter().map(|list| list.run(c).len()).sum::<usize>();
+                    starts.truncate(cells);
+                    ChunkMembers { starts, members }
+                })
+                .collect()
+        })?;
+        let cell_count = |c: usize| chunk_lists.iter().map(|list| list.run(c).len()).sum::<usize>();
+        // Cells kept, in PointNet's order (x outer, y inner), with their counts.
+        let kept: Vec<(usize, usize)> = (0..cells)
+            .map(|c| (c, cell_count(c)))
+            .filter(|&(_, n)| n > 0 && n >= options.min_points)
+            .collect();
+        let origins = kept.iter().map(|&(c, _)| [(c / ny) as f64 * stride, (c % ny) as f64 * stride]).collect();
+        Ok(BlockPlan { chunk_lists, kept, origins, ..empty(maxima) })
+    }
 
-    // Sampled points are read in random order: one 16-byte record per point
-    // costs one cache miss where three separate arrays would cost three.
-    let packed: Vec<Record> = parallel::install(|| {
-        xyz.par_iter()
-            .zip(rgb.par_iter())
-            .zip(label.par_iter())
-            .map(|((p, c), &l)| (*p, [c[0], c[1], c[2], l]))
-            .collect()
-    })?;
+    /// The number of blocks kept.
+    pub fn len(&self) -> usize {
+        self.kept.len()
+    }
 
-    // Cells kept, in PointNet's order (x outer, y inner), with their counts.
-    let kept: Vec<(usize, usize)> = (0..cells)
-        .map(|c| (c, cell_count(c)))
-        .filter(|&(_, n)| n > 0 && n >= options.min_points)
-        .collect();
-    let count = kept.len();
-    let mut blocks = Blocks {
-        num_point,
-        features: vec![0.0; count * num_point * CHANNELS],
-        labels: vec![0; count * num_point],
-        indices: vec![0; count * num_point],
-        origins: kept.iter().map(|&(c, _)| [(c / ny) as f64 * stride, (c % ny) as f64 * stride]).collect(),
-        counts: kept.iter().map(|&(_, n)| n as i64).collect(),
-    };
-    let origins = blocks.origins.clone();
-    // Colour channels by table: the same float32 values as `(v / 255.0) as
-    // f32` in float64, without three divisions per point.
-    let colour: [f32; 256] = std::array::from_fn(|v| (v as f64 / 255.0) as f32);
-    let scales = maxima.map(Quotient::new);
-    parallel::install(|| {
-        blocks
-            .features
-            .par_chunks_mut(num_point * CHANNELS)
-            .zip(blocks.labels.par_chunks_mut(num_point))
-            .zip(blocks.indices.par_chunks_mut(num_point))
-            .enumerate()
-            .map_init(
-                || (Vec::new(), Vec::new()),
-                |(inside, sampled): &mut (Vec<u32>, Vec<Record>), (b, ((features, labels), indices))| -> Result<()> {
-                    let (cell, n) = kept[b];
-                    // The block's members, in index order, in one buffer.
-                    inside.clear();
-                    inside.reserve(n);
-                    for list in &chunk_lists {
-                        inside.extend_from_slice(list.run(cell));
-                    }
-                    let picks = resample(n, num_point, block_seed(options.seed, cell), options.sampling)?;
-                    // One random pass gathers the sampled records, in a loop
-                    // that does nothing else, so that many reads are in flight
-                    // at once; the features are then written from this
-                    // block-sized buffer.
-                    for (slot, &pick) in indices.iter_mut().zip(&picks) {
-                        *slot = i64::from(inside[pick as usize]);
-                    }
-                    sampled.clear();
-                    sampled.extend(indices.iter().map(|&at| packed[at as usize]));
-                    // The minimum in float32 is the float64 minimum: the
-                    // conversion is exact and order-preserving.
-                    let (mut min_x, mut min_y) = (f32::INFINITY, f32::INFINITY);
-                    for (point, _) in sampled.iter() {
-                        min_x = min_x.min(point[0]);
-                        min_y = min_y.min(point[1]);
-                    }
-                    let (centre_x, centre_y) = match options.features {
-                        Features::Centered => (origins[b][0] + block_size / 2.0, origins[b][1] + block_size / 2.0),
-                        Features::PointNet => (f64::from(min_x) + block_size / 2.0, f64::from(min_y) + block_size / 2.0),
-                    };
-                    for ((row, &(point, [r, g, bl, class])), label_slot) in
-                        features.chunks_exact_mut(CHANNELS).zip(sampled.iter()).zip(labels.iter_mut())
-                    {
-                        let [x, y, z] = point;
-                        row[0] = (f64::from(x) - centre_x) as f32;
-                        row[1] = (f64::from(y) - centre_y) as f32;
-                        row[2] = z;
-                        row[3] = colour[r as usize];
-                        row[4] = colour[g as usize];
-                        row[5] = colour[bl as usize];
-                        row[6] = scales[0].of(x);
-                        row[7] = scales[1].of(y);
-                        row[8] = scales[2].of(z);
-                        *label_slot = class;
-                    }
-                    Ok(())
-                },
-            )
-            .collect::<Result<()>>()
-    })??;
-    Ok(blocks)
+    pub fn is_empty(&self) -> bool {
+        self.kept.is_empty()
+    }
+
+    /// (B,) block origins (x0, y0) in the room's shifted frame.
+    pub fn origins(&self) -> &[[f64; 2]] {
+        &self.origins
+    }
+
+    /// (B,) points inside each block before sampling.
+    pub fn counts(&self) -> Vec<i64> {
+        self.kept.iter().map(|&(_, n)| n as i64).collect()
+    }
+
+    /// Samples and featurises every block into `features` (B, num_point, 9)
+    /// and `labels`, `indices` (B, num_point), all row-major.
+    pub fn fill(&self, features: &mut [f32], labels: &mut [u8], indices: &mut [i64]) -> Result<()> {
+        let BlockPlan { xyz, rgb, label, options, maxima, ref chunk_lists, ref kept, ref origins } = *self;
+        let (num_point, block_size) = (options.num_point, options.block_size);
+        let rows = kept.len() * num_point;
+        if features.len() != rows * CHANNELS || labels.len() != rows || indices.len() != rows {
+            return Err(Error::invalid(format!(
+                "{} blocks of {num_point} points need {} feature values, {rows} labels and {rows} indices; got {}, {} and {}",
+                kept.len(),
+                rows * CHANNELS,
+                features.len(),
+                labels.len(),
+                indices.len()
+            )));
+        }
+        if rows == 0 {
+            return Ok(());
+        }
+        // Sampled points are read in random order: one 16-byte record per point
+        // costs one cache miss where three separate arrays would cost three.
+        let packed: Vec<Record> = parallel::install(|| {
+            xyz.par_iter()
+                .zip(rgb.par_iter())
+                .zip(label.par_iter())
+                .map(|((p, c), &l)| (*p, [c[0], c[1], c[2], l]))
+                .collect()
+        })?;
+        // Colour channels by table: the same float32 values as `(v / 255.0) as
+        // f32` in float64, without three divisions per point.
+        let colour: [f32; 256] = std::array::from_fn(|v| (v as f64 / 255.0) as f32);
+        let scales = maxima.map(Quotient::new);
+        parallel::install(|| {
+            features
+                .par_chunks_mut(num_point * CHANNELS)
+                .zip(labels.par_chunks_mut(num_point))
+                .zip(indices.par_chunks_mut(num_point))
+                .enumerate()
+                .map_init(
+                    || (Vec::new(), Vec::new()),
+                    |(inside, sampled): &mut (Vec<u32>, Vec<Record>), (b, ((features, labels), indices))| -> Result<()> {
+                        let (cell, n) = kept[b];
+                        // The block's members, in index order, in one buffer.
+                        inside.clear();
+                        inside.reserve(n);
+                        for list in chunk_lists {
+                            inside.extend_from_slice(list.run(cell));
+                        }
+                        let picks = resample(n, num_point, block_seed(options.seed, cell), options.sampling)?;
+                        // One random pass gathers the sampled records, in a loop
+                        // that does nothing else, so that many reads are in flight
+                        // at once; the features are then written from this
+                        // block-sized buffer.
+                        for (slot, &pick) in indices.iter_mut().zip(&picks) {
+                            *slot = i64::from(inside[pick as usize]);
+                        }
+                        sampled.clear();
+                        sampled.extend(indices.iter().map(|&at| packed[at as usize]));
+                        // The minimum in float32 is the float64 minimum: the
+                        // conversion is exact and order-preserving.
+                        let (mut min_x, mut min_y) = (f32::INFINITY, f32::INFINITY);
+                        for (point, _) in sampled.iter() {
+                            min_x = min_x.min(point[0]);
+                            min_y = min_y.min(point[1]);
+                        }
+                        let (centre_x, centre_y) = match options.features {
+                            Features::Centered => (origins[b][0] + block_size / 2.0, origins[b][1] + block_size / 2.0),
+                            Features::PointNet => (f64::from(min_x) + block_size / 2.0, f64::from(min_y) + block_size / 2.0),
+                        };
+                        for ((row, &(point, [r, g, bl, class])), label_slot) in
+                            features.chunks_exact_mut(CHANNELS).zip(sampled.iter()).zip(labels.iter_mut())
+                        {
+                            let [x, y, z] = point;
+                            row[0] = (f64::from(x) - centre_x) as f32;
+                            row[1] = (f64::from(y) - centre_y) as f32;
+                            row[2] = z;
+                            row[3] = colour[r as usize];
+                            row[4] = colour[g as usize];
+                            row[5] = colour[bl as usize];
+                            row[6] = scales[0].of(x);
+                            row[7] = scales[1].of(y);
+                            row[8] = scales[2].of(z);
+                            *label_slot = class;
+                        }
+                        Ok(())
+                    },
+                )
+                .collect::<Result<()>>()
+        })?
+    }
 }
 
 /// A point as sampling reads it: xyz, then colour and class.
@@ -655,6 +719,22 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_plan_fills_caller_buffers_of_the_right_size_only() {
+        let (xyz, rgb, label) = grid_room();
+        let options = BlockOptions { stride: 0.5, num_point: 32, ..Default::default() };
+        let whole = room_blocks(&xyz, &rgb, &label, &options).unwrap();
+        let plan = BlockPlan::new(&xyz, &rgb, &label, &options).unwrap();
+        assert_eq!((plan.len(), plan.origins(), plan.counts()), (whole.len(), &whole.origins[..], whole.counts.clone()));
+        let rows = plan.len() * 32;
+        // Buffers holding stale values: every element must be overwritten.
+        let (mut features, mut labels, mut indices) = (vec![f32::NAN; rows * CHANNELS], vec![255; rows], vec![-1; rows]);
+        plan.fill(&mut features, &mut labels, &mut indices).unwrap();
+        assert_eq!((features, labels, indices), (whole.features, whole.labels, whole.indices));
+        let error = plan.fill(&mut vec![0.0; rows * CHANNELS - 1], &mut vec![0; rows], &mut vec![0; rows]).unwrap_err();
+        assert!(error.to_string().contains("feature values"), "{error}");
     }
 
     #[test]
