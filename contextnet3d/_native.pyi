@@ -14,6 +14,7 @@ __all__ = [
     "kd_order",
     "load_room",
     "num_threads",
+    "random_blocks",
     "read_room_file",
     "resample",
     "room_blocks",
@@ -80,6 +81,28 @@ def room_blocks(
     npt.NDArray[np.int64],
 ]:
     """(features (B, N, 9), labels (B, N), indices (B, N), origins (B, 2), counts (B,))."""
+
+def random_blocks(
+    xyz: npt.ArrayLike,
+    rgb: npt.ArrayLike,
+    label: npt.ArrayLike,
+    *,
+    count: int,
+    block_size: float,
+    num_point: int,
+    min_points: int,
+    sampling: str,
+    features: str,
+    seed: int,
+    attempts: int,
+) -> tuple[
+    npt.NDArray[np.float32],
+    npt.NDArray[np.uint8],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.int64],
+]:
+    """Blocks centred on random room points: the same five arrays as room_blocks."""
 
 def find_rooms(input: str, *, areas: list[int] = ...) -> list[tuple[str, str, str, bool]]:
     """(area, name, path, cached) of every room under a raw tree, an Area folder or a collect output."""

@@ -3,7 +3,8 @@
 - :func:`load_room` reads a raw room folder (parallel, repairing the known
   faults of real copies, reporting every repair);
 - :func:`room_blocks` cuts a room into PointNet-style blocks whose points map
-  back to the room's points;
+  back to the room's points; :func:`random_blocks` draws blocks at random
+  places instead, for training;
 - :func:`prepare` / :func:`collect` prepare a whole tree (resumable, atomic
   writes, a Parquet manifest), over the same Rust code as the
   ``contextnet3d-blocks`` CLI;
@@ -11,7 +12,7 @@
   HDF5 layout (h5py, the ``hdf5`` extra).
 """
 
-from contextnet3d.s3dis.blocks import Blocks, room_blocks
+from contextnet3d.s3dis.blocks import Blocks, random_blocks, room_blocks
 from contextnet3d.s3dis.hdf5 import HDF5Blocks, export_hdf5, import_hdf5
 from contextnet3d.s3dis.prepare import (
     Preparation,
@@ -38,6 +39,7 @@ __all__ = [
     "load_manifest",
     "load_room",
     "prepare",
+    "random_blocks",
     "read_room_file",
     "read_shard",
     "room_blocks",

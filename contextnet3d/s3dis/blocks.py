@@ -1,4 +1,5 @@
-"""Cutting rooms into fixed-size training blocks (PointNet's ``room2blocks``)."""
+"""Cutting rooms into fixed-size training blocks: PointNet's grid
+(``room2blocks``), or blocks at random places for training."""
 
 from __future__ import annotations
 
@@ -83,5 +84,46 @@ def room_blocks(
         sampling=sampling,
         features=features,
         seed=seed,
+    )
+    return Blocks(*arrays)
+
+
+def random_blocks(
+    room: Room,
+    count: int,
+    *,
+    block_size: float = 1.0,
+    num_point: int = 4096,
+    min_points: int = 100,
+    sampling: Sampling = "no-replacement",
+    features: Features = "pointnet",
+    seed: int = 0,
+    attempts: int = 16,
+) -> Blocks:
+    """Draws ``count`` blocks at random places, for training: a different set
+    of crops each epoch (pass the epoch in ``seed``) instead of the same grid.
+
+    Each block is centred on a room point drawn uniformly, so blocks fall where
+    the points are (dense parts more often); its members are the grid's
+    closed square ``x0 <= x <= x0 + block_size`` (and in y, z unbounded), in
+    increasing point order. A draw with fewer than ``min_points`` points is
+    drawn again, up to ``attempts`` times, after which the fullest draw is
+    kept (``counts`` tells). Sampling and the 9 channels are those of
+    :func:`room_blocks`; with ``features="centered"`` the drawn point is the
+    centre of the frame. Block ``k`` draws from its own stream of ``seed``, so
+    results do not depend on the thread count.
+    """
+    arrays = _native.random_blocks(
+        room.xyz,
+        room.rgb,
+        room.label,
+        count=count,
+        block_size=block_size,
+        num_point=num_point,
+        min_points=min_points,
+        sampling=sampling,
+        features=features,
+        seed=seed,
+        attempts=attempts,
     )
     return Blocks(*arrays)

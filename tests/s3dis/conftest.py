@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from contextnet3d.s3dis import Room
+
 REPO = Path(__file__).resolve().parents[2]
 #: The sample rooms live beside the project (../shared/data), not in it.
 S3DIS_RAW = REPO.parent / "shared" / "data" / "s3dis" / "Stanford3dDataset_v1.2_Aligned_Version"
@@ -60,3 +62,31 @@ def write_room(root: Path, files: dict[str, bytes], area: str = "Area_9", room: 
     for name, data in files.items():
         (annotations / name).write_bytes(data)
     return annotations.parent
+
+
+def reference_features(room: Room, indices: np.ndarray, origin: np.ndarray, block_size: float, centred: bool) -> np.ndarray:
+    """The 9 channels of PointNet's room2blocks_plus_normalized (float64, then float32)."""
+    xyz = room.xyz.astype(np.float64)
+    maxima = xyz.max(axis=0)
+    p = xyz[indices]
+    out = np.zeros((len(indices), 9))
+    if centred:
+        cx, cy = origin[0] + block_size / 2, origin[1] + block_size / 2
+    else:
+        cx, cy = p[:, 0].min() + block_size / 2, p[:, 1].min() + block_size / 2
+    out[:, 0] = p[:, 0] - cx
+    out[:, 1] = p[:, 1] - cy
+    out[:, 2] = p[:, 2]
+    out[:, 3:6] = room.rgb[indices].astype(np.float64) / 255.0
+    out[:, 6:9] = p / maxima
+    return out.astype(np.float32)
+
+
+def synthetic_room(n: int, seed: int) -> Room:
+    rng = np.random.default_rng(seed)
+    # Coordinates on a 1 cm lattice: many points sit exactly on block edges.
+    xyz = (rng.integers(0, 420, (n, 3)) / 100).astype(np.float32)
+    return Room(
+        area="Area_0", name="synthetic_1", xyz=xyz, offset=np.zeros(3),
+        rgb=rng.integers(0, 256, (n, 3), dtype=np.uint8), label=rng.integers(0, 13, n, dtype=np.uint8),
+    )  # fmt: skip

@@ -11,6 +11,8 @@ import pytest
 
 from contextnet3d.s3dis import Room, load_room, room_blocks
 
+from .conftest import reference_features, synthetic_room
+
 
 def reference_grid(xyz: np.ndarray, block_size: float, stride: float, min_points: int) -> list[tuple[float, float, np.ndarray]]:
     """PointNet's grid and membership: (x0, y0, member indices) per kept block."""
@@ -30,24 +32,6 @@ def reference_grid(xyz: np.ndarray, block_size: float, stride: float, min_points
                 continue
             blocks.append((x0, y0, np.flatnonzero(inside)))
     return blocks
-
-
-def reference_features(room: Room, indices: np.ndarray, origin: np.ndarray, block_size: float, centred: bool) -> np.ndarray:
-    """The 9 channels of PointNet's room2blocks_plus_normalized (float64, then float32)."""
-    xyz = room.xyz.astype(np.float64)
-    maxima = xyz.max(axis=0)
-    p = xyz[indices]
-    out = np.zeros((len(indices), 9))
-    if centred:
-        cx, cy = origin[0] + block_size / 2, origin[1] + block_size / 2
-    else:
-        cx, cy = p[:, 0].min() + block_size / 2, p[:, 1].min() + block_size / 2
-    out[:, 0] = p[:, 0] - cx
-    out[:, 1] = p[:, 1] - cy
-    out[:, 2] = p[:, 2]
-    out[:, 3:6] = room.rgb[indices].astype(np.float64) / 255.0
-    out[:, 6:9] = p / maxima
-    return out.astype(np.float32)
 
 
 @pytest.mark.parametrize(("block_size", "stride"), [(1.0, 1.0), (1.0, 0.5)])
@@ -87,16 +71,6 @@ def test_no_replacement_sampling_draws_distinct_points_or_all_of_them(real_room_
             assert len(distinct) == 2048
         else:
             np.testing.assert_array_equal(distinct, members)
-
-
-def synthetic_room(n: int, seed: int) -> Room:
-    rng = np.random.default_rng(seed)
-    # Coordinates on a 1 cm lattice: many points sit exactly on block edges.
-    xyz = (rng.integers(0, 420, (n, 3)) / 100).astype(np.float32)
-    return Room(
-        area="Area_0", name="synthetic_1", xyz=xyz, offset=np.zeros(3),
-        rgb=rng.integers(0, 256, (n, 3), dtype=np.uint8), label=rng.integers(0, 13, n, dtype=np.uint8),
-    )  # fmt: skip
 
 
 @pytest.mark.parametrize(("block_size", "stride"), [(1.0, 0.5), (1.5, 0.7), (0.5, 1.0)])

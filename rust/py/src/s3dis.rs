@@ -1,13 +1,14 @@
 //! S3DIS preparation: reading raw rooms, cutting blocks, bulk preparation.
 //! Glue only; the work is in `contextnet3d_core::s3dis`.
 
+use std::borrow::Cow;
 use std::path::PathBuf;
 
 use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone, RoomSource};
 use contextnet3d_core::s3dis::blocks::BlockPlan;
-use contextnet3d_core::s3dis::{self, BadLinePolicy, BlockOptions, ReportEntry, Room};
+use contextnet3d_core::s3dis::{self, BadLinePolicy, BlockOptions, RandomBlockOptions, ReportEntry, Room};
 use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -73,11 +74,73 @@ fn block_options(
     })
 }
 
+/// A room's points, colours and labels as the Rust core takes them.
+type RoomViews<'a> = (Cow<'a, [[f32; 3]]>, &'a [[u8; 3]], &'a [u8]);
+
+/// The arrays of a room as the Rust core takes them, checked: xyz float32
+/// (N, 3) and finite, rgb uint8 (N, 3), label uint8 (N,).
+struct RoomArrays<'py> {
+    xyz: PyReadonlyArrayDyn<'py, f32>,
+    rgb: PyReadonlyArrayDyn<'py, u8>,
+    label: PyReadonlyArrayDyn<'py, u8>,
+}
+
+impl<'py> RoomArrays<'py> {
+    fn new(xyz: &Bound<'py, PyAny>, rgb: &Bound<'py, PyAny>, label: &Bound<'py, PyAny>) -> PyResult<Self> {
+        let xyz = arrays::points(xyz, "xyz", &[2])?;
+        let rgb = arrays::contiguous::<u8>(rgb, "rgb", arrays::INTEGER, "uint8")?;
+        let label = arrays::contiguous::<u8>(label, "label", arrays::INTEGER, "uint8")?;
+        let n = xyz.shape()[0];
+        if rgb.shape() != [n, 3] {
+            return Err(PyValueError::new_err(format!("rgb must have shape ({n}, 3) like xyz, got {:?}", rgb.shape())));
+        }
+        if label.shape() != [n] {
+            return Err(PyValueError::new_err(format!("label must have shape ({n},) like xyz, got {:?}", label.shape())));
+        }
+        Ok(RoomArrays { xyz, rgb, label })
+    }
+
+    /// (points, colours, labels); views, not copies ([u8; 3] has alignment
+    /// 1, and the shapes were checked).
+    fn views(&self) -> PyResult<RoomViews<'_>> {
+        Ok((arrays::view_points(self.xyz.as_slice()?), bytemuck::cast_slice(self.rgb.as_slice()?), self.label.as_slice()?))
+    }
+}
+
+/// (features, labels, indices, origins, counts), as `Blocks` takes them.
+type BlockArrays<'py> = (
+    Bound<'py, PyArray3<f32>>,
+    Bound<'py, PyArray2<u8>>,
+    Bound<'py, PyArray2<i64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<i64>>,
+);
+
+/// The rows of `blocks` blocks of `num_point` points, allocated by numpy and
+/// written by `fill` without the GIL; `fill` returns the origins and counts.
+/// numpy allocates them because for large arrays it asks the kernel for huge
+/// pages, which makes faulting in fresh memory several times cheaper than a
+/// Vec's 4 KiB pages (see `BlockPlan`).
+fn numpy_blocks<'py, F>(py: Python<'py>, blocks: usize, num_point: usize, fill: F) -> PyResult<BlockArrays<'py>>
+where
+    F: FnOnce(&mut [f32], &mut [u8], &mut [i64]) -> contextnet3d_core::error::Result<(Vec<[f64; 2]>, Vec<i64>)> + Send,
+{
+    let features = PyArray3::<f32>::zeros(py, [blocks, num_point, s3dis::blocks::CHANNELS], false);
+    let labels = PyArray2::<u8>::zeros(py, [blocks, num_point], false);
+    let indices = PyArray2::<i64>::zeros(py, [blocks, num_point], false);
+    let (origins, counts) = {
+        let (mut f, mut l, mut i) = (features.readwrite(), labels.readwrite(), indices.readwrite());
+        let (f, l, i) = (f.as_slice_mut()?, l.as_slice_mut()?, i.as_slice_mut()?);
+        py.detach(|| fill(f, l, i)).into_py_result()?
+    };
+    Ok((features, labels, indices, rows(origins).into_pyarray(py), Array1::from(counts).into_pyarray(py)))
+}
+
 /// Cuts a room into blocks; see `contextnet3d.s3dis.room_blocks`.
 /// Returns (features, labels, indices, origins, counts).
 #[pyfunction]
 #[pyo3(signature = (xyz, rgb, label, *, block_size, stride, num_point, min_points, sampling, features, seed))]
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+#[allow(clippy::too_many_arguments)]
 fn room_blocks<'py>(
     py: Python<'py>,
     xyz: &Bound<'py, PyAny>,
@@ -90,43 +153,43 @@ fn room_blocks<'py>(
     sampling: &str,
     features: &str,
     seed: u64,
-) -> PyResult<(
-    Bound<'py, PyArray3<f32>>,
-    Bound<'py, PyArray2<u8>>,
-    Bound<'py, PyArray2<i64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray1<i64>>,
-)> {
+) -> PyResult<BlockArrays<'py>> {
     let options = block_options(block_size, stride, num_point, min_points, sampling, features, seed)?;
-    let xyz = arrays::points(xyz, "xyz", &[2])?;
-    let rgb = arrays::contiguous::<u8>(rgb, "rgb", arrays::INTEGER, "uint8")?;
-    let label = arrays::contiguous::<u8>(label, "label", arrays::INTEGER, "uint8")?;
-    let n = xyz.shape()[0];
-    if rgb.shape() != [n, 3] {
-        return Err(PyValueError::new_err(format!("rgb must have shape ({n}, 3) like xyz, got {:?}", rgb.shape())));
-    }
-    if label.shape() != [n] {
-        return Err(PyValueError::new_err(format!("label must have shape ({n},) like xyz, got {:?}", label.shape())));
-    }
-    let points = arrays::view_points(xyz.as_slice()?);
-    // A view, not a copy: [u8; 3] has alignment 1, and the shape was checked.
-    let colours: &[[u8; 3]] = bytemuck::cast_slice(rgb.as_slice()?);
-    let labels = label.as_slice()?;
+    let room = RoomArrays::new(xyz, rgb, label)?;
+    let (points, colours, labels) = room.views()?;
     let plan = py.detach(|| BlockPlan::new(&points, colours, labels, &options)).into_py_result()?;
-    // numpy allocates the output: for large arrays it asks the kernel for
-    // huge pages, which makes faulting in the fresh memory several times
-    // cheaper than a Vec's 4 KiB pages (see BlockPlan).
-    let (b, n) = (plan.len(), options.num_point);
-    let features = PyArray3::<f32>::zeros(py, [b, n, s3dis::blocks::CHANNELS], false);
-    let block_labels = PyArray2::<u8>::zeros(py, [b, n], false);
-    let indices = PyArray2::<i64>::zeros(py, [b, n], false);
-    {
-        let (mut f, mut l, mut i) = (features.readwrite(), block_labels.readwrite(), indices.readwrite());
-        let (f, l, i) = (f.as_slice_mut()?, l.as_slice_mut()?, i.as_slice_mut()?);
-        py.detach(|| plan.fill(f, l, i)).into_py_result()?;
-    }
-    let origins = rows(plan.origins().to_vec()).into_pyarray(py);
-    Ok((features, block_labels, indices, origins, Array1::from(plan.counts()).into_pyarray(py)))
+    numpy_blocks(py, plan.len(), num_point, |f, l, i| {
+        plan.fill(f, l, i)?;
+        Ok((plan.origins().to_vec(), plan.counts()))
+    })
+}
+
+/// Draws blocks at random places; see `contextnet3d.s3dis.random_blocks`.
+/// Returns (features, labels, indices, origins, counts).
+#[pyfunction]
+#[pyo3(signature = (xyz, rgb, label, *, count, block_size, num_point, min_points, sampling, features, seed, attempts))]
+#[allow(clippy::too_many_arguments)]
+fn random_blocks<'py>(
+    py: Python<'py>,
+    xyz: &Bound<'py, PyAny>,
+    rgb: &Bound<'py, PyAny>,
+    label: &Bound<'py, PyAny>,
+    count: usize,
+    block_size: f64,
+    num_point: usize,
+    min_points: usize,
+    sampling: &str,
+    features: &str,
+    seed: u64,
+    attempts: usize,
+) -> PyResult<BlockArrays<'py>> {
+    // The stride is the grid's; any valid value will do here.
+    let block = block_options(block_size, 1.0, num_point, min_points, sampling, features, seed)?;
+    let options = RandomBlockOptions { count, block, attempts };
+    options.validate().into_py_result()?;
+    let room = RoomArrays::new(xyz, rgb, label)?;
+    let (points, colours, labels) = room.views()?;
+    numpy_blocks(py, count, num_point, |f, l, i| s3dis::random_blocks::random_blocks_into(&points, colours, labels, &options, f, l, i))
 }
 
 /// A room to prepare, as Python sees it: (area, name, path, cached).
@@ -210,6 +273,7 @@ fn read_room_file<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, Py
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_room, m)?)?;
     m.add_function(wrap_pyfunction!(room_blocks, m)?)?;
+    m.add_function(wrap_pyfunction!(random_blocks, m)?)?;
     m.add_function(wrap_pyfunction!(find_rooms, m)?)?;
     m.add_function(wrap_pyfunction!(collect_room, m)?)?;
     m.add_function(wrap_pyfunction!(split_room, m)?)?;

@@ -14,10 +14,9 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::parallel;
-use crate::sampling::resample;
+use super::block_features::{BlockRows, BlockWriter, Record};
 
-/// Channels per point of a block's features.
-pub const CHANNELS: usize = 9;
+pub use super::block_features::CHANNELS;
 
 /// How a block of `count` points is brought to `num_point`: the rules of
 /// [`resample`] (`NoReplacement`, or PointNet's `sample_data`).
@@ -163,6 +162,59 @@ pub fn block_seed(seed: u64, cell: usize) -> u64 {
     mix(seed ^ mix(cell as u64))
 }
 
+/// Checks that a room's arrays agree in length and its points are finite, and
+/// returns its maxima (zero for a room without points): the grid and the last
+/// three feature channels depend on them.
+pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Result<[f64; 3]> {
+    if rgb.len() != xyz.len() || label.len() != xyz.len() {
+        return Err(Error::invalid(format!(
+            "xyz, rgb and label must hold the same number of points, got {}, {} and {}",
+            xyz.len(),
+            rgb.len(),
+            label.len()
+        )));
+    }
+    if xyz.is_empty() {
+        return Ok([0.0; 3]);
+    }
+    // Finiteness and maxima in one parallel pass: per chunk, the first bad
+    // point (if any) and the maxima (plain comparisons, exact in float32).
+    let scanned: Vec<(Option<usize>, [f32; 3])> = parallel::install(|| {
+        xyz.par_chunks(1 << 16)
+            .enumerate()
+            .map(|(k, chunk)| {
+                let mut maxima = [f32::NEG_INFINITY; 3];
+                let mut finite = true;
+                for p in chunk {
+                    for axis in 0..3 {
+                        let v = p[axis];
+                        finite &= v.is_finite();
+                        if v > maxima[axis] {
+                            maxima[axis] = v;
+                        }
+                    }
+                }
+                let bad = if finite { None } else { chunk.iter().position(|p| !p.iter().all(|v| v.is_finite())).map(|i| (k << 16) + i) };
+                (bad, maxima)
+            })
+            .collect()
+    })?;
+    if let Some(bad) = scanned.iter().find_map(|&(bad, _)| bad) {
+        return Err(Error::invalid(format!("xyz[{bad}] = {:?} is not finite", xyz[bad])));
+    }
+    let mut maxima = [f64::NEG_INFINITY; 3];
+    for (_, chunk_maxima) in &scanned {
+        for axis in 0..3 {
+            // In chunk order, as a serial scan would take them.
+            let v = f64::from(chunk_maxima[axis]);
+            if v > maxima[axis] {
+                maxima[axis] = v;
+            }
+        }
+    }
+    Ok(maxima)
+}
+
 /// Cuts a room (xyz shifted to the origin) into blocks.
 pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &BlockOptions) -> Result<Blocks> {
     let plan = BlockPlan::new(xyz, rgb, label, options)?;
@@ -201,52 +253,10 @@ impl<'a> BlockPlan<'a> {
     pub fn new(xyz: &'a [[f32; 3]], rgb: &'a [[u8; 3]], label: &'a [u8], options: &BlockOptions) -> Result<Self> {
         let options = *options;
         options.validate()?;
-        if rgb.len() != xyz.len() || label.len() != xyz.len() {
-            return Err(Error::invalid(format!(
-                "xyz, rgb and label must hold the same number of points, got {}, {} and {}",
-                xyz.len(),
-                rgb.len(),
-                label.len()
-            )));
-        }
         let empty = |maxima| BlockPlan { xyz, rgb, label, options, maxima, chunk_lists: Vec::new(), kept: Vec::new(), origins: Vec::new() };
+        let maxima = room_extent(xyz, rgb, label)?;
         if xyz.is_empty() {
-            return Ok(empty([0.0; 3]));
-        }
-        // Finiteness and maxima in one parallel pass: per chunk, the first bad
-        // point (if any) and the maxima (plain comparisons, exact in float32).
-        let scanned: Vec<(Option<usize>, [f32; 3])> = parallel::install(|| {
-            xyz.par_chunks(1 << 16)
-                .enumerate()
-                .map(|(k, chunk)| {
-                    let mut maxima = [f32::NEG_INFINITY; 3];
-                    let mut finite = true;
-                    for p in chunk {
-                        for axis in 0..3 {
-                            let v = p[axis];
-                            finite &= v.is_finite();
-                            if v > maxima[axis] {
-                                maxima[axis] = v;
-                            }
-                        }
-                    }
-                    let bad = if finite { None } else { chunk.iter().position(|p| !p.iter().all(|v| v.is_finite())).map(|i| (k << 16) + i) };
-                    (bad, maxima)
-                })
-                .collect()
-        })?;
-        if let Some(bad) = scanned.iter().find_map(|&(bad, _)| bad) {
-            return Err(Error::invalid(format!("xyz[{bad}] = {:?} is not finite", xyz[bad])));
-        }
-        let mut maxima = [f64::NEG_INFINITY; 3];
-        for (_, chunk_maxima) in &scanned {
-            for axis in 0..3 {
-                // In chunk order, as a serial scan would take them.
-                let v = f64::from(chunk_maxima[axis]);
-                if v > maxima[axis] {
-                    maxima[axis] = v;
-                }
-            }
+            return Ok(empty(maxima));
         }
         let (block_size, stride) = (options.block_size, options.stride);
         let nx = blocks_per_axis(maxima[0], block_size, stride);
@@ -351,7 +361,7 @@ impl<'a> BlockPlan<'a> {
     /// and `labels`, `indices` (B, num_point), all row-major.
     pub fn fill(&self, features: &mut [f32], labels: &mut [u8], indices: &mut [i64]) -> Result<()> {
         let BlockPlan { xyz, rgb, label, options, maxima, ref chunk_lists, ref kept, ref origins } = *self;
-        let (num_point, block_size) = (options.num_point, options.block_size);
+        let num_point = options.num_point;
         let rows = kept.len() * num_point;
         if features.len() != rows * CHANNELS || labels.len() != rows || indices.len() != rows {
             return Err(Error::invalid(format!(
@@ -366,19 +376,7 @@ impl<'a> BlockPlan<'a> {
         if rows == 0 {
             return Ok(());
         }
-        // Sampled points are read in random order: one 16-byte record per point
-        // costs one cache miss where three separate arrays would cost three.
-        let packed: Vec<Record> = parallel::install(|| {
-            xyz.par_iter()
-                .zip(rgb.par_iter())
-                .zip(label.par_iter())
-                .map(|((p, c), &l)| (*p, [c[0], c[1], c[2], l]))
-                .collect()
-        })?;
-        // Colour channels by table: the same float32 values as `(v / 255.0) as
-        // f32` in float64, without three divisions per point.
-        let colour: [f32; 256] = std::array::from_fn(|v| (v as f64 / 255.0) as f32);
-        let scales = maxima.map(Quotient::new);
+        let writer = BlockWriter::new(xyz, rgb, label, maxima, &options)?;
         parallel::install(|| {
             features
                 .par_chunks_mut(num_point * CHANNELS)
@@ -387,7 +385,7 @@ impl<'a> BlockPlan<'a> {
                 .enumerate()
                 .map_init(
                     || (Vec::new(), Vec::new()),
-                    |(inside, sampled): &mut (Vec<u32>, Vec<Record>), (b, ((features, labels), indices))| -> Result<()> {
+                    |(inside, scratch): &mut (Vec<u32>, Vec<Record>), (b, ((features, labels), indices))| -> Result<()> {
                         let (cell, n) = kept[b];
                         // The block's members, in index order, in one buffer.
                         inside.clear();
@@ -395,52 +393,14 @@ impl<'a> BlockPlan<'a> {
                         for list in chunk_lists {
                             inside.extend_from_slice(list.run(cell));
                         }
-                        let picks = resample(n, num_point, block_seed(options.seed, cell), options.sampling)?;
-                        // One random pass gathers the sampled records, in a loop
-                        // that does nothing else, so that many reads are in flight
-                        // at once; the features are then written from this
-                        // block-sized buffer.
-                        for (slot, &pick) in indices.iter_mut().zip(&picks) {
-                            *slot = i64::from(inside[pick as usize]);
-                        }
-                        sampled.clear();
-                        sampled.extend(indices.iter().map(|&at| packed[at as usize]));
-                        // The minimum in float32 is the float64 minimum: the
-                        // conversion is exact and order-preserving.
-                        let (mut min_x, mut min_y) = (f32::INFINITY, f32::INFINITY);
-                        for (point, _) in sampled.iter() {
-                            min_x = min_x.min(point[0]);
-                            min_y = min_y.min(point[1]);
-                        }
-                        let (centre_x, centre_y) = match options.features {
-                            Features::Centered => (origins[b][0] + block_size / 2.0, origins[b][1] + block_size / 2.0),
-                            Features::PointNet => (f64::from(min_x) + block_size / 2.0, f64::from(min_y) + block_size / 2.0),
-                        };
-                        for ((row, &(point, [r, g, bl, class])), label_slot) in
-                            features.chunks_exact_mut(CHANNELS).zip(sampled.iter()).zip(labels.iter_mut())
-                        {
-                            let [x, y, z] = point;
-                            row[0] = (f64::from(x) - centre_x) as f32;
-                            row[1] = (f64::from(y) - centre_y) as f32;
-                            row[2] = z;
-                            row[3] = colour[r as usize];
-                            row[4] = colour[g as usize];
-                            row[5] = colour[bl as usize];
-                            row[6] = scales[0].of(x);
-                            row[7] = scales[1].of(y);
-                            row[8] = scales[2].of(z);
-                            *label_slot = class;
-                        }
-                        Ok(())
+                        let rows = BlockRows { features, labels, indices };
+                        writer.write(inside, block_seed(options.seed, cell), origins[b], scratch, rows)
                     },
                 )
                 .collect::<Result<()>>()
         })?
     }
 }
-
-/// A point as sampling reads it: xyz, then colour and class.
-type Record = ([f32; 3], [u8; 4]);
 
 /// The members of one chunk of points, sorted by cell: cell `c`'s run is
 /// `members[starts[c]..starts[c + 1]]` (the last one runs to the end).
@@ -532,43 +492,6 @@ impl AxisCells {
             }
         }
         self.exact(v)
-    }
-}
-
-/// `(v / max) as f32` in float64 (0 where `max <= 0`), mostly by a
-/// multiplication: `v * (1 / max)` is within a few float64 ulps of the
-/// rounded quotient, so both round to the same float32 unless they lie next
-/// to a float32 rounding boundary (a midpoint between two float32 values),
-/// which the low bits of the product tell; there, and for results in
-/// float32's subnormal range, the quotient is computed by division.
-#[derive(Clone, Copy)]
-struct Quotient {
-    max: f64,
-    /// `max > 0`; otherwise every quotient is 0.
-    positive: bool,
-    reciprocal: f64,
-}
-
-impl Quotient {
-    fn new(max: f64) -> Self {
-        Quotient { max, positive: max > 0.0, reciprocal: 1.0 / max }
-    }
-
-    #[inline]
-    fn of(self, v: f32) -> f32 {
-        if !self.positive {
-            return 0.0;
-        }
-        let v = f64::from(v);
-        let product = v * self.reciprocal;
-        // Bits of the float64 mantissa below float32's last bit; the midpoint
-        // between two float32 values has them at 1 << 28.
-        let dropped = product.to_bits() & ((1 << 29) - 1);
-        let near_midpoint = dropped.wrapping_sub((1 << 28) - 16) <= 32;
-        if near_midpoint || product.abs() < f64::from(f32::MIN_POSITIVE) {
-            return (v / self.max) as f32;
-        }
-        product as f32
     }
 }
 
@@ -689,34 +612,6 @@ mod tests {
                 let span = table.span(v);
                 let (low, high) = ((span & 0xffff) as usize, (span >> 16) as usize);
                 assert_eq!((low..=high).collect::<Vec<_>>(), inside, "v = {v}, block {size}, stride {stride}");
-            }
-        }
-    }
-
-    #[test]
-    fn the_quotient_equals_the_float64_division_rounded() {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-        for max in [12.0f32, 9.0, 3.0, 2.999, 0.1, 1e-30, 7.123_457, 0.0, -1.0] {
-            let q = Quotient::new(f64::from(max));
-            let expected = |v: f32| if max > 0.0 { (f64::from(v) / f64::from(max)) as f32 } else { 0.0 };
-            for _ in 0..200_000 {
-                let v = if rng.random_bool(0.5) { rng.random_range(-1.0..13.0f32) } else { f32::from_bits(rng.random()) };
-                if v.is_finite() {
-                    assert_eq!(q.of(v).to_bits(), expected(v).to_bits(), "{v} / {max}");
-                }
-            }
-            // Quotients at or next to float32 midpoints: v = (m ± ulp) * max.
-            for _ in 0..20_000 {
-                let m = rng.random_range(0.0..1.0f32);
-                let mid = (f64::from(m) + f64::from(f32::from_bits(m.to_bits() + 1))) / 2.0;
-                for d in -2i32..=2 {
-                    let v = (mid * f64::from(max)) as f32;
-                    let v = f32::from_bits((v.to_bits() as i32 + d) as u32);
-                    if v.is_finite() {
-                        assert_eq!(q.of(v).to_bits(), expected(v).to_bits(), "{v} / {max}");
-                    }
-                }
             }
         }
     }

@@ -3,18 +3,23 @@
 //! - [`room`]: reading `Area_N/<room>/Annotations/*.txt` (parallel, with the
 //!   repair rule for the known faults of real copies);
 //! - [`blocks`]: PointNet's `room2blocks` as one pass of bucketing;
+//! - [`random_blocks`]: blocks at random places, for training;
+//! - `block_features`: sampling a block and writing its 9 channels (both);
 //! - [`store`]: the binary files of prepared rooms and block shards;
 //! - [`prepare`]: bulk preparation of a whole tree, resumable.
 
+mod block_features;
 pub mod blocks;
 mod parse;
 pub mod prepare;
+pub mod random_blocks;
 pub mod room;
 pub mod store;
 #[cfg(feature = "parquet")]
 pub mod manifest;
 
 pub use blocks::{room_blocks, BlockOptions, Blocks, Features, Sampling};
+pub use random_blocks::{random_blocks, RandomBlockOptions};
 pub use room::{load_room, Action, BadLinePolicy, ReportEntry, Room};
 
 /// The 13 classes; a label is the index into this list.

@@ -1,0 +1,177 @@
+//! A block's points brought to `num_point` and written as the 9 feature
+//! channels: the part every way of choosing blocks (the grid of
+//! [`room_blocks`](super::blocks::room_blocks), random crops) shares.
+
+use rayon::prelude::*;
+
+use super::blocks::{BlockOptions, Features, Sampling};
+use crate::error::Result;
+use crate::parallel;
+use crate::sampling::resample;
+
+/// Channels per point of a block's features.
+pub const CHANNELS: usize = 9;
+
+/// A point as sampling reads it: xyz, then colour and class. Sampled points
+/// are read in random order, and one 16-byte record per point costs one cache
+/// miss where three separate arrays would cost three.
+pub(crate) type Record = ([f32; 3], [u8; 4]);
+
+/// One block's rows of the output: `num_point` x 9 features, `num_point`
+/// labels and room indices.
+pub(crate) struct BlockRows<'a> {
+    pub features: &'a mut [f32],
+    pub labels: &'a mut [u8],
+    pub indices: &'a mut [i64],
+}
+
+/// Samples blocks of one room and writes their rows.
+pub(crate) struct BlockWriter {
+    records: Vec<Record>,
+    /// Colour channels by table: the same float32 values as `(v / 255.0) as
+    /// f32` in float64, without three divisions per point.
+    colour: [f32; 256],
+    scales: [Quotient; 3],
+    block_size: f64,
+    num_point: usize,
+    sampling: Sampling,
+    features: Features,
+}
+
+impl BlockWriter {
+    /// `maxima`: the room's maxima, by which the last three channels are
+    /// normalised.
+    pub fn new(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], maxima: [f64; 3], options: &BlockOptions) -> Result<Self> {
+        let records = parallel::install(|| {
+            xyz.par_iter()
+                .zip(rgb.par_iter())
+                .zip(label.par_iter())
+                .map(|((p, c), &l)| (*p, [c[0], c[1], c[2], l]))
+                .collect()
+        })?;
+        Ok(BlockWriter {
+            records,
+            colour: std::array::from_fn(|v| (v as f64 / 255.0) as f32),
+            scales: maxima.map(Quotient::new),
+            block_size: options.block_size,
+            num_point: options.num_point,
+            sampling: options.sampling,
+            features: options.features,
+        })
+    }
+
+    /// Samples the block whose members (room indices, increasing) are
+    /// `inside` and whose origin is `origin`, drawing from `seed`; `scratch`
+    /// is a buffer kept between blocks.
+    pub fn write(&self, inside: &[u32], seed: u64, origin: [f64; 2], scratch: &mut Vec<Record>, rows: BlockRows<'_>) -> Result<()> {
+        let BlockRows { features, labels, indices } = rows;
+        let picks = resample(inside.len(), self.num_point, seed, self.sampling)?;
+        // One random pass gathers the sampled records, in a loop that does
+        // nothing else, so that many reads are in flight at once; the
+        // features are then written from this block-sized buffer.
+        for (slot, &pick) in indices.iter_mut().zip(&picks) {
+            *slot = i64::from(inside[pick as usize]);
+        }
+        scratch.clear();
+        scratch.extend(indices.iter().map(|&at| self.records[at as usize]));
+        // The minimum in float32 is the float64 minimum: the conversion is
+        // exact and order-preserving.
+        let (mut min_x, mut min_y) = (f32::INFINITY, f32::INFINITY);
+        for (point, _) in scratch.iter() {
+            min_x = min_x.min(point[0]);
+            min_y = min_y.min(point[1]);
+        }
+        let half = self.block_size / 2.0;
+        let (centre_x, centre_y) = match self.features {
+            Features::Centered => (origin[0] + half, origin[1] + half),
+            Features::PointNet => (f64::from(min_x) + half, f64::from(min_y) + half),
+        };
+        let (colour, scales) = (&self.colour, &self.scales);
+        for ((row, &(point, [r, g, b, class])), label_slot) in
+            features.chunks_exact_mut(CHANNELS).zip(scratch.iter()).zip(labels.iter_mut())
+        {
+            let [x, y, z] = point;
+            row[0] = (f64::from(x) - centre_x) as f32;
+            row[1] = (f64::from(y) - centre_y) as f32;
+            row[2] = z;
+            row[3] = colour[r as usize];
+            row[4] = colour[g as usize];
+            row[5] = colour[b as usize];
+            row[6] = scales[0].of(x);
+            row[7] = scales[1].of(y);
+            row[8] = scales[2].of(z);
+            *label_slot = class;
+        }
+        Ok(())
+    }
+}
+
+/// `(v / max) as f32` in float64 (0 where `max <= 0`), mostly by a
+/// multiplication: `v * (1 / max)` is within a few float64 ulps of the
+/// rounded quotient, so both round to the same float32 unless they lie next
+/// to a float32 rounding boundary (a midpoint between two float32 values),
+/// which the low bits of the product tell; there, and for results in
+/// float32's subnormal range, the quotient is computed by division.
+#[derive(Clone, Copy)]
+struct Quotient {
+    max: f64,
+    /// `max > 0`; otherwise every quotient is 0.
+    positive: bool,
+    reciprocal: f64,
+}
+
+impl Quotient {
+    fn new(max: f64) -> Self {
+        Quotient { max, positive: max > 0.0, reciprocal: 1.0 / max }
+    }
+
+    #[inline]
+    fn of(self, v: f32) -> f32 {
+        if !self.positive {
+            return 0.0;
+        }
+        let v = f64::from(v);
+        let product = v * self.reciprocal;
+        // Bits of the float64 mantissa below float32's last bit; the midpoint
+        // between two float32 values has them at 1 << 28.
+        let dropped = product.to_bits() & ((1 << 29) - 1);
+        let near_midpoint = dropped.wrapping_sub((1 << 28) - 16) <= 32;
+        if near_midpoint || product.abs() < f64::from(f32::MIN_POSITIVE) {
+            return (v / self.max) as f32;
+        }
+        product as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_quotient_equals_the_float64_division_rounded() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for max in [12.0f32, 9.0, 3.0, 2.999, 0.1, 1e-30, 7.123_457, 0.0, -1.0] {
+            let q = Quotient::new(f64::from(max));
+            let expected = |v: f32| if max > 0.0 { (f64::from(v) / f64::from(max)) as f32 } else { 0.0 };
+            for _ in 0..200_000 {
+                let v = if rng.random_bool(0.5) { rng.random_range(-1.0..13.0f32) } else { f32::from_bits(rng.random()) };
+                if v.is_finite() {
+                    assert_eq!(q.of(v).to_bits(), expected(v).to_bits(), "{v} / {max}");
+                }
+            }
+            // Quotients at or next to float32 midpoints: v = (m ± ulp) * max.
+            for _ in 0..20_000 {
+                let m = rng.random_range(0.0..1.0f32);
+                let mid = (f64::from(m) + f64::from(f32::from_bits(m.to_bits() + 1))) / 2.0;
+                for d in -2i32..=2 {
+                    let v = (mid * f64::from(max)) as f32;
+                    let v = f32::from_bits((v.to_bits() as i32 + d) as u32);
+                    if v.is_finite() {
+                        assert_eq!(q.of(v).to_bits(), expected(v).to_bits(), "{v} / {max}");
+                    }
+                }
+            }
+        }
+    }
+}
