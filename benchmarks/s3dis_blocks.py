@@ -2,6 +2,8 @@
 bucketing, Rust) against a vectorised numpy split that sorts once by x, and
 against PointNet's per-block scan (every point tested for every block), on
 the same room in the same run. All three must find the same blocks.
+Then random training crops: contextnet3d.s3dis.random_blocks against the
+per-crop numpy mask of PointNet++-style loaders, on the same centres.
 
     python benchmarks/s3dis_blocks.py [--points 1000000] [--stride 0.5]
 """
@@ -19,7 +21,7 @@ sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).res
 from s3dis_common import best_of, machine  # noqa: E402
 
 import contextnet3d  # noqa: E402
-from contextnet3d.s3dis import Room, room_blocks  # noqa: E402
+from contextnet3d.s3dis import Room, random_blocks, room_blocks  # noqa: E402
 
 
 def grid(points: np.ndarray, block_size: float, stride: float) -> tuple[int, int]:
@@ -97,6 +99,37 @@ def pointnet_scan_split(room: Room, block_size: float, stride: float, num_point:
     return np.stack(features), counts
 
 
+def numpy_crops(room: Room, origins: np.ndarray, block_size: float, num_point: int) -> list[np.ndarray]:
+    """Random crops as PointNet++-style S3DIS loaders cut them: a mask over
+    every point for each crop (at the given origins), then sampling and the
+    9 channels as for the grid."""
+    rng = np.random.default_rng(0)
+    points = room.xyz.astype(np.float64)
+    maxima = points.max(axis=0)
+    out = []
+    for x0, y0 in origins:
+        inside = (
+            (points[:, 0] >= x0) & (points[:, 0] <= x0 + block_size)
+            & (points[:, 1] >= y0) & (points[:, 1] <= y0 + block_size)
+        )  # fmt: skip
+        members = np.flatnonzero(inside)
+        pick = members[rng.choice(len(members), num_point, replace=len(members) < num_point)]
+        out.append(features_of(points, room.rgb, pick, maxima, block_size))
+    return out
+
+
+def compare_crops(room: Room, count: int, num_point: int, label: str) -> None:
+    ours = random_blocks(room, count, num_point=num_point, seed=1)
+    crops = numpy_crops(room, ours.origins, 1.0, num_point)
+    assert [len(c) for c in crops] == [num_point] * count
+    t_ours = best_of(5, lambda: random_blocks(room, count, num_point=num_point, seed=1))
+    t_numpy = best_of(3, lambda: numpy_crops(room, ours.origins, 1.0, num_point))
+    print(f"\n{label}: {len(room):,} points, {count} random 1 m crops")
+    print(f"  random_blocks             {count / t_ours:9.0f} blocks/s  {t_ours * 1e3:8.1f} ms")
+    print(f"  numpy mask per crop       {count / t_numpy:9.0f} blocks/s  {t_numpy * 1e3:8.1f} ms"
+          f"   -> random_blocks is {t_numpy / t_ours:.0f}x faster")  # fmt: skip
+
+
 def synthetic_room(points: int, size: tuple[float, float, float] = (12.0, 9.0, 3.0)) -> Room:
     rng = np.random.default_rng(0)
     xyz = (np.round(rng.uniform(0, size, (points, 3)) * 1000) / 1000).astype(np.float32)
@@ -145,6 +178,7 @@ def main() -> None:
 
     for real in sorted(REAL.glob("Area_*/*")):
         compare(load_room(real), params, f"real room {real.parent.name}/{real.name}")
+    compare_crops(synthetic_room(args.points), 64, args.num_point, "synthetic room, 12 x 9 m")
 
 
 if __name__ == "__main__":
