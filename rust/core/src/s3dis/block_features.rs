@@ -5,7 +5,7 @@
 use rayon::prelude::*;
 
 use super::blocks::{BlockOptions, Features, Sampling};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::parallel;
 use crate::sampling::resample;
 
@@ -23,6 +23,35 @@ pub(crate) struct BlockRows<'a> {
     pub features: &'a mut [f32],
     pub labels: &'a mut [u8],
     pub indices: &'a mut [i64],
+}
+
+/// Checks that an output holds `blocks` blocks of `num_point` rows each.
+pub(crate) fn check_output(blocks: usize, num_point: usize, features: &[f32], labels: &[u8], indices: &[i64]) -> Result<()> {
+    let rows = blocks * num_point;
+    if features.len() != rows * CHANNELS || labels.len() != rows || indices.len() != rows {
+        return Err(Error::invalid(format!(
+            "{blocks} blocks of {num_point} points need {} feature values, {rows} labels and {rows} indices; got {}, {} and {}",
+            rows * CHANNELS,
+            features.len(),
+            labels.len(),
+            indices.len()
+        )));
+    }
+    Ok(())
+}
+
+/// The output cut into each block's rows, as a parallel iterator.
+pub(crate) fn par_block_rows<'a>(
+    num_point: usize,
+    features: &'a mut [f32],
+    labels: &'a mut [u8],
+    indices: &'a mut [i64],
+) -> impl IndexedParallelIterator<Item = BlockRows<'a>> {
+    features
+        .par_chunks_mut(num_point * CHANNELS)
+        .zip(labels.par_chunks_mut(num_point))
+        .zip(indices.par_chunks_mut(num_point))
+        .map(|((features, labels), indices)| BlockRows { features, labels, indices })
 }
 
 /// Samples blocks of one room and writes their rows.

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::parallel;
-use super::block_features::{BlockRows, BlockWriter, Record};
+use super::block_features::{check_output, par_block_rows, BlockWriter, Record};
 
 pub use super::block_features::CHANNELS;
 
@@ -362,30 +362,17 @@ impl<'a> BlockPlan<'a> {
     pub fn fill(&self, features: &mut [f32], labels: &mut [u8], indices: &mut [i64]) -> Result<()> {
         let BlockPlan { xyz, rgb, label, options, maxima, ref chunk_lists, ref kept, ref origins } = *self;
         let num_point = options.num_point;
-        let rows = kept.len() * num_point;
-        if features.len() != rows * CHANNELS || labels.len() != rows || indices.len() != rows {
-            return Err(Error::invalid(format!(
-                "{} blocks of {num_point} points need {} feature values, {rows} labels and {rows} indices; got {}, {} and {}",
-                kept.len(),
-                rows * CHANNELS,
-                features.len(),
-                labels.len(),
-                indices.len()
-            )));
-        }
-        if rows == 0 {
+        check_output(kept.len(), num_point, features, labels, indices)?;
+        if kept.is_empty() {
             return Ok(());
         }
         let writer = BlockWriter::new(xyz, rgb, label, maxima, &options)?;
         parallel::install(|| {
-            features
-                .par_chunks_mut(num_point * CHANNELS)
-                .zip(labels.par_chunks_mut(num_point))
-                .zip(indices.par_chunks_mut(num_point))
+            par_block_rows(num_point, features, labels, indices)
                 .enumerate()
                 .map_init(
                     || (Vec::new(), Vec::new()),
-                    |(inside, scratch): &mut (Vec<u32>, Vec<Record>), (b, ((features, labels), indices))| -> Result<()> {
+                    |(inside, scratch): &mut (Vec<u32>, Vec<Record>), (b, rows)| -> Result<()> {
                         let (cell, n) = kept[b];
                         // The block's members, in index order, in one buffer.
                         inside.clear();
@@ -393,7 +380,6 @@ impl<'a> BlockPlan<'a> {
                         for list in chunk_lists {
                             inside.extend_from_slice(list.run(cell));
                         }
-                        let rows = BlockRows { features, labels, indices };
                         writer.write(inside, block_seed(options.seed, cell), origins[b], scratch, rows)
                     },
                 )

@@ -13,7 +13,7 @@
 use rand::{Rng, RngCore};
 use rayon::prelude::*;
 
-use super::block_features::{BlockRows, BlockWriter, CHANNELS};
+use super::block_features::{check_output, par_block_rows, BlockWriter, CHANNELS};
 use super::blocks::{room_extent, BlockOptions, Blocks};
 use crate::error::{Error, Result};
 use crate::parallel;
@@ -69,16 +69,7 @@ pub fn random_blocks_into(
 ) -> Result<(Vec<[f64; 2]>, Vec<i64>)> {
     options.validate()?;
     let (count, num_point) = (options.count, options.block.num_point);
-    let rows = count * num_point;
-    if features.len() != rows * CHANNELS || labels.len() != rows || indices.len() != rows {
-        return Err(Error::invalid(format!(
-            "{count} blocks of {num_point} points need {} feature values, {rows} labels and {rows} indices; got {}, {} and {}",
-            rows * CHANNELS,
-            features.len(),
-            labels.len(),
-            indices.len()
-        )));
-    }
+    check_output(count, num_point, features, labels, indices)?;
     let maxima = room_extent(xyz, rgb, label)?;
     if count == 0 {
         return Ok((Vec::new(), Vec::new()));
@@ -89,14 +80,11 @@ pub fn random_blocks_into(
     let grid = PointGrid::new(xyz, options.block.block_size, maxima);
     let writer = BlockWriter::new(xyz, rgb, label, maxima, &options.block)?;
     let drawn: Vec<([f64; 2], i64)> = parallel::install(|| {
-        features
-            .par_chunks_mut(num_point * CHANNELS)
-            .zip(labels.par_chunks_mut(num_point))
-            .zip(indices.par_chunks_mut(num_point))
+        par_block_rows(num_point, features, labels, indices)
             .enumerate()
             .map_init(
                 || (Vec::new(), Vec::new(), Vec::new()),
-                |(inside, fullest, scratch), (k, ((features, labels), indices))| -> Result<([f64; 2], i64)> {
+                |(inside, fullest, scratch), (k, rows)| -> Result<([f64; 2], i64)> {
                     let mut rng = random::generator(options.block.seed, k as u64);
                     let half = options.block.block_size / 2.0;
                     let mut origin = [0.0; 2];
@@ -113,7 +101,6 @@ pub fn random_blocks_into(
                             break;
                         }
                     }
-                    let rows = BlockRows { features, labels, indices };
                     writer.write(fullest, rng.next_u64(), origin, scratch, rows)?;
                     Ok((origin, fullest.len() as i64))
                 },
