@@ -115,6 +115,8 @@ def test_zero_blocks_and_bad_arguments() -> None:
         random_blocks(room, 1, sampling="random")  # type: ignore[arg-type]
     with pytest.raises(OverflowError):
         random_blocks(room, -1)
+    with pytest.raises(MemoryError, match=r"shape \(10000000000000, 4096, 9\)"):
+        random_blocks(room, 10**13)
     broken = Room(area="A", name="r", xyz=room.xyz, offset=room.offset, rgb=room.rgb, label=room.label[:5])
     with pytest.raises(ValueError, match=r"label must have shape \(2000,\)"):
         random_blocks(broken, 1)

@@ -125,9 +125,12 @@ fn numpy_blocks<'py, F>(py: Python<'py>, blocks: usize, num_point: usize, fill: 
 where
     F: FnOnce(&mut [f32], &mut [u8], &mut [i64]) -> contextnet3d_core::error::Result<(Vec<[f64; 2]>, Vec<i64>)> + Send,
 {
-    let features = PyArray3::<f32>::zeros(py, [blocks, num_point, s3dis::blocks::CHANNELS], false);
-    let labels = PyArray2::<u8>::zeros(py, [blocks, num_point], false);
-    let indices = PyArray2::<i64>::zeros(py, [blocks, num_point], false);
+    // Through numpy.zeros, so that an output too large for memory is numpy's
+    // MemoryError naming the shape, not a panic.
+    let numpy = py.import("numpy")?;
+    let features = numpy.call_method1("zeros", ((blocks, num_point, s3dis::blocks::CHANNELS), "float32"))?.downcast_into::<PyArray3<f32>>()?;
+    let labels = numpy.call_method1("zeros", ((blocks, num_point), "uint8"))?.downcast_into::<PyArray2<u8>>()?;
+    let indices = numpy.call_method1("zeros", ((blocks, num_point), "int64"))?.downcast_into::<PyArray2<i64>>()?;
     let (origins, counts) = {
         let (mut f, mut l, mut i) = (features.readwrite(), labels.readwrite(), indices.readwrite());
         let (f, l, i) = (f.as_slice_mut()?, l.as_slice_mut()?, i.as_slice_mut()?);
