@@ -522,16 +522,23 @@ impl AxisCells {
 
     #[inline]
     fn span(&self, v: f64) -> u32 {
-        if v >= 0.0 {
-            // Saturating: a coordinate past the table lands past its end.
-            let bin = (v * self.inverse_width) as usize;
-            if let Some(&entry) = self.bins.get(bin) {
-                if entry != Self::NEAR_BOUNDARY {
-                    return entry;
-                }
-            }
+        // The bin is `t = v / width` rounded to the nearest integer by adding
+        // 2^52, where the float64 ulp is 1: for 0 <= t < 2^52 the sum's bits
+        // less those of 2^52 are round(t), a few instructions where a
+        // saturating `as usize` costs a dozen. Rounding instead of truncating
+        // moves a coordinate at most half a bin (plus the product's rounding,
+        // far below a bin), within the table's slack of a bin on either side.
+        // A negative t makes a sum below 2^52 (or a negative one), whose bits
+        // wrap below those of 2^52, and a huge, infinite or NaN t (a degenerate
+        // width) makes bits far above them: either way the index falls past
+        // the table's end and the coordinate is looked up exactly. -0.0 lands
+        // in bin 0, where the rule treats it as 0.
+        const MAGIC: f64 = (1u64 << 52) as f64;
+        let bin = (v * self.inverse_width + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits());
+        match self.bins.get(bin as usize) {
+            Some(&entry) if entry != Self::NEAR_BOUNDARY => entry,
+            _ => self.exact(v),
         }
-        self.exact(v)
     }
 }
 
@@ -667,7 +674,7 @@ mod tests {
     fn the_cell_table_equals_the_rule_for_every_coordinate() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        for (size, stride, limit) in [(1.0, 0.5, 12.0), (1.0, 1.0, 9.3), (0.7, 0.3, 3.0), (1.5, 0.1, 2.05), (1.0, 0.5, 0.4)] {
+        for (size, stride, limit) in [(1.0, 0.5, 12.0), (1.0, 1.0, 9.3), (0.7, 0.3, 3.0), (1.5, 0.1, 2.05), (1.0, 0.5, 0.4), (1.0, 0.5, 1e-40)] {
             let cells = blocks_per_axis(limit, size, stride);
             let table = AxisCells::new(cells, size, stride, limit);
             let mut values: Vec<f64> = (0..20_000).map(|_| f64::from(rng.random_range(-0.1..limit + 0.1) as f32)).collect();
