@@ -277,16 +277,33 @@ impl<'a> BlockPlan<'a> {
             xyz.par_chunks(chunk_len)
                 .enumerate()
                 .map(|(k, chunk)| {
-                    let mut counts = vec![0u32; cells + 1];
+                    // A point in one or two cells along each axis (all but the
+                    // few on a boundary of three or more blocks) takes a path
+                    // without branches: it updates the four cells of the 2 x 2
+                    // square from its first one, `first`, `first + 1` (y),
+                    // `first + ny` (x) and `first + ny + 1`, adding 0 to those it
+                    // is not in. `ny + 1` counts past the last cell leave room
+                    // for the square of a point in the last cell; they stay 0.
+                    let mut counts = vec![0u32; cells + ny + 1];
                     let spans: Vec<u64> = chunk
                         .iter()
                         .map(|p| {
                             let span = u64::from(x_cells.span(f64::from(p[0]))) | u64::from(y_cells.span(f64::from(p[1]))) << 32;
                             let (xl, xh, yl, yh) = unpack(span);
-                            for i in xl..=xh {
-                                let row = &mut counts[i * ny..i * ny + ny];
-                                for count in &mut row[yl..=yh] {
-                                    *count += 1;
+                            // Wrapping: an empty range (low > high) goes the slow way.
+                            let (dx, dy) = (xh.wrapping_sub(xl), yh.wrapping_sub(yl));
+                            if dx | dy <= 1 {
+                                let first = xl * ny + yl;
+                                let square = &mut counts[first..first + ny + 2];
+                                square[0] += 1;
+                                square[1] += dy as u32;
+                                square[ny] += dx as u32;
+                                square[ny + 1] += (dx & dy) as u32;
+                            } else {
+                                for i in xl..=xh {
+                                    for count in &mut counts[i * ny + yl..=i * ny + yh] {
+                                        *count += 1;
+                                    }
                                 }
                             }
                             span
@@ -300,20 +317,44 @@ impl<'a> BlockPlan<'a> {
                         *count = total;
                         total += n;
                     }
-                    let mut starts = counts.clone();
-                    let mut members = vec![0u32; total as usize];
+                    let starts = counts[..cells].to_vec();
+                    // One slot past the runs takes the fast path's writes for the
+                    // cells a point is not in, whose cursors do not move.
+                    let spare = total as usize;
+                    let mut members = vec![0u32; spare + 1];
                     let base = (k * chunk_len) as u32;
                     for (offset, &span) in spans.iter().enumerate() {
+                        let point = base + offset as u32;
                         let (xl, xh, yl, yh) = unpack(span);
-                        for i in xl..=xh {
-                            let row = &mut counts[i * ny + yl..=i * ny + yh];
-                            for cursor in row {
-                                members[*cursor as usize] = base + offset as u32;
-                                *cursor += 1;
+                        let (dx, dy) = (xh.wrapping_sub(xl), yh.wrapping_sub(yl));
+                        if dx | dy <= 1 {
+                            let first = xl * ny + yl;
+                            let square = &mut counts[first..first + ny + 2];
+                            // The slot of a cell in the square: its cursor if the
+                            // point is in it (`inside` is 1), else the spare slot,
+                            // by a mask rather than a branch that the ~15% of
+                            // points in one cell along an axis would mispredict.
+                            let slot = |cursor: u32, inside: usize| spare ^ ((cursor as usize ^ spare) & inside.wrapping_neg());
+                            let (a, b) = (square[0] as usize, slot(square[1], dy));
+                            let (c, d) = (slot(square[ny], dx), slot(square[ny + 1], dx & dy));
+                            members[a] = point;
+                            members[b] = point;
+                            members[c] = point;
+                            members[d] = point;
+                            square[0] += 1;
+                            square[1] += dy as u32;
+                            square[ny] += dx as u32;
+                            square[ny + 1] += (dx & dy) as u32;
+                        } else {
+                            for i in xl..=xh {
+                                for cursor in &mut counts[i * ny + yl..=i * ny + yh] {
+                                    members[*cursor as usize] = point;
+                                    *cursor += 1;
+                                }
                             }
                         }
                     }
-                    starts.truncate(cells);
+                    members.truncate(spare);
                     ChunkMembers { starts, members }
                 })
                 .collect()
@@ -630,6 +671,39 @@ mod tests {
                 }
             }
             assert_eq!(b, blocks.len());
+        }
+    }
+
+    #[test]
+    fn every_block_holds_exactly_its_members_in_index_order() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (lattice, _, _) = grid_room();
+        // Rooms for the paths of the bucketing: points on boundaries of up to
+        // four blocks per axis, random points in several chunks, some outside
+        // every block (negative coordinates), and rooms one block deep or wide
+        // (ny or nx = 1).
+        let random: Vec<[f32; 3]> = (0..5000).map(|_| [rng.random_range(-0.3..4.0f32), rng.random_range(-0.2..3.0f32), 1.0]).collect();
+        let narrow: Vec<[f32; 3]> = lattice.iter().map(|p| [p[0], p[1] * 0.1, p[2]]).collect();
+        let deep: Vec<[f32; 3]> = lattice.iter().map(|p| [p[1] * 0.1, p[0], p[2]]).collect();
+        for xyz in [lattice, random, narrow, deep] {
+            let (rgb, label) = (vec![[0; 3]; xyz.len()], vec![0; xyz.len()]);
+            for (size, stride) in [(1.0, 1.0), (1.0, 0.5), (0.7, 0.3), (1.0, 0.25), (0.5, 1.0)] {
+                let options = BlockOptions { block_size: size, stride, min_points: 1, ..Default::default() };
+                let plan = BlockPlan::new(&xyz, &rgb, &label, &options).unwrap();
+                let ny = blocks_per_axis(plan.maxima[1], size, stride);
+                let mut kept = plan.kept.iter();
+                for c in 0..blocks_per_axis(plan.maxima[0], size, stride) * ny {
+                    let inside = members_by_scan(&xyz, (c / ny) as f64 * stride, (c % ny) as f64 * stride, size);
+                    if inside.is_empty() {
+                        continue;
+                    }
+                    assert_eq!(kept.next(), Some(&(c, inside.len())));
+                    let members: Vec<usize> = plan.chunk_lists.iter().flat_map(|list| list.run(c)).map(|&i| i as usize).collect();
+                    assert_eq!(members, inside, "cell {c}, block {size}, stride {stride}");
+                }
+                assert_eq!(kept.next(), None);
+            }
         }
     }
 
