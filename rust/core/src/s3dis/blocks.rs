@@ -9,6 +9,7 @@
 //! number of threads.
 
 use std::str::FromStr;
+use std::sync::Arc;
 
 use rayon::prelude::*;
 
@@ -268,45 +269,56 @@ impl<'a> BlockPlan<'a> {
         // cut into chunks, and each chunk sorts its own memberships by cell
         // (count, prefix sum, fill), in point order. A block's members are then
         // its runs in every chunk, concatenated in chunk order: increasing index
-        // order, whatever the number of threads. Each chunk's cell ranges are
-        // computed once, kept in a chunk-sized buffer that stays in cache for the
-        // second pass.
+        // order, whatever the number of threads. Each chunk's cells are found
+        // once, kept in a chunk-sized buffer for the second pass.
+        //
+        // The chunks' members share one buffer, allocated between the passes
+        // once the totals are known: glibc hands a large freed block out again
+        // (to the next room), where it returned sixteen chunk-sized ones to the
+        // kernel, and fresh memory costs a page fault per 4 KiB, which was a
+        // third of the time of this split (1 M points: 3600 faults a call, now
+        // about 450 after the first).
         const CHUNKS: usize = 16;
+        // A point in one or two cells along each axis (all but the few on a
+        // boundary of three or more blocks) takes a path without branches: it
+        // updates the four cells of the 2 x 2 square from its first one,
+        // `first`, `first + 1` (y), `first + ny` (x) and `first + ny + 1`, adding
+        // 0 to those it is not in. Its square is kept packed as
+        // `first | dx << 30 | dy << 31` (dx, dy: 1 if the point is in two cells
+        // along the axis); the other points are kept as `SLOW`, and their cells
+        // looked up again.
+        const SLOW: u32 = u32::MAX;
         let chunk_len = xyz.len().div_ceil(CHUNKS).max(1);
-        let chunk_lists: Vec<ChunkMembers> = parallel::install(|| {
+        let span = |p: &[f32; 3]| u64::from(x_cells.span(f64::from(p[0]))) | u64::from(y_cells.span(f64::from(p[1]))) << 32;
+        let counted: Vec<(Vec<u32>, Vec<u32>, u32)> = parallel::install(|| {
             xyz.par_chunks(chunk_len)
-                .enumerate()
-                .map(|(k, chunk)| {
-                    // A point in one or two cells along each axis (all but the
-                    // few on a boundary of three or more blocks) takes a path
-                    // without branches: it updates the four cells of the 2 x 2
-                    // square from its first one, `first`, `first + 1` (y),
-                    // `first + ny` (x) and `first + ny + 1`, adding 0 to those it
-                    // is not in. `ny + 1` counts past the last cell leave room
-                    // for the square of a point in the last cell; they stay 0.
+                .map(|chunk| {
+                    // `ny + 1` counts past the last cell leave room for the
+                    // square of a point in the last cell; they stay 0.
                     let mut counts = vec![0u32; cells + ny + 1];
-                    let spans: Vec<u64> = chunk
+                    let squares: Vec<u32> = chunk
                         .iter()
                         .map(|p| {
-                            let span = u64::from(x_cells.span(f64::from(p[0]))) | u64::from(y_cells.span(f64::from(p[1]))) << 32;
-                            let (xl, xh, yl, yh) = unpack(span);
+                            let (xl, xh, yl, yh) = unpack(span(p));
                             // Wrapping: an empty range (low > high) goes the slow way.
                             let (dx, dy) = (xh.wrapping_sub(xl), yh.wrapping_sub(yl));
-                            if dx | dy <= 1 {
-                                let first = xl * ny + yl;
+                            let first = xl * ny + yl;
+                            // Below 2^30 - 1, so that no square packs to SLOW.
+                            if dx | dy <= 1 && first < (1 << 30) - 1 {
                                 let square = &mut counts[first..first + ny + 2];
                                 square[0] += 1;
                                 square[1] += dy as u32;
                                 square[ny] += dx as u32;
                                 square[ny + 1] += (dx & dy) as u32;
+                                first as u32 | (dx as u32) << 30 | (dy as u32) << 31
                             } else {
                                 for i in xl..=xh {
                                     for count in &mut counts[i * ny + yl..=i * ny + yh] {
                                         *count += 1;
                                     }
                                 }
+                                SLOW
                             }
-                            span
                         })
                         .collect();
                     // counts[c] becomes the start of cell c's run; the fill below
@@ -317,18 +329,39 @@ impl<'a> BlockPlan<'a> {
                         *count = total;
                         total += n;
                     }
+                    (counts, squares, total)
+                })
+                .collect()
+        })?;
+        // Each chunk's runs, then one spare slot that takes the fast path's
+        // writes for the cells a point is not in, whose cursors do not move.
+        // Zeroed in parallel (16 MB for a 1 M-point room): a recycled block is
+        // not fresh memory, so `vec![0; len]` would memset it on one thread.
+        let len = counted.iter().map(|&(_, _, total)| total as usize + 1).sum();
+        let mut members = Vec::with_capacity(len);
+        parallel::install(|| members.par_extend(rayon::iter::repeat_n(0u32, len)))?;
+        let mut regions = Vec::with_capacity(counted.len());
+        let mut rest = &mut members[..];
+        for &(_, _, total) in &counted {
+            let (region, after) = rest.split_at_mut(total as usize + 1);
+            regions.push(region);
+            rest = after;
+        }
+        let starts: Vec<(Vec<u32>, u32)> = parallel::install(|| {
+            counted
+                .into_par_iter()
+                .zip(regions)
+                .zip(xyz.par_chunks(chunk_len))
+                .enumerate()
+                .map(|(k, (((mut counts, squares, total), members), chunk))| {
                     let starts = counts[..cells].to_vec();
-                    // One slot past the runs takes the fast path's writes for the
-                    // cells a point is not in, whose cursors do not move.
                     let spare = total as usize;
-                    let mut members = vec![0u32; spare + 1];
                     let base = (k * chunk_len) as u32;
-                    for (offset, &span) in spans.iter().enumerate() {
+                    for (offset, (&packed, p)) in squares.iter().zip(chunk).enumerate() {
                         let point = base + offset as u32;
-                        let (xl, xh, yl, yh) = unpack(span);
-                        let (dx, dy) = (xh.wrapping_sub(xl), yh.wrapping_sub(yl));
-                        if dx | dy <= 1 {
-                            let first = xl * ny + yl;
+                        if packed != SLOW {
+                            let first = (packed & ((1 << 30) - 1)) as usize;
+                            let (dx, dy) = ((packed >> 30 & 1) as usize, (packed >> 31) as usize);
                             let square = &mut counts[first..first + ny + 2];
                             // The slot of a cell in the square: its cursor if the
                             // point is in it (`inside` is 1), else the spare slot,
@@ -346,6 +379,7 @@ impl<'a> BlockPlan<'a> {
                             square[ny] += dx as u32;
                             square[ny + 1] += (dx & dy) as u32;
                         } else {
+                            let (xl, xh, yl, yh) = unpack(span(p));
                             for i in xl..=xh {
                                 for cursor in &mut counts[i * ny + yl..=i * ny + yh] {
                                     members[*cursor as usize] = point;
@@ -354,11 +388,20 @@ impl<'a> BlockPlan<'a> {
                             }
                         }
                     }
-                    members.truncate(spare);
-                    ChunkMembers { starts, members }
+                    (starts, total)
                 })
                 .collect()
         })?;
+        let members = Arc::new(members);
+        let mut offset = 0;
+        let chunk_lists: Vec<ChunkMembers> = starts
+            .into_iter()
+            .map(|(starts, total)| {
+                let list = ChunkMembers { offset, len: total as usize, starts, members: Arc::clone(&members) };
+                offset += total as usize + 1;
+                list
+            })
+            .collect();
         let cell_count = |c: usize| chunk_lists.iter().map(|list| list.run(c).len()).sum::<usize>();
         // Cells kept, in PointNet's order (x outer, y inner), with their counts.
         let kept: Vec<(usize, usize)> = (0..cells)
@@ -483,17 +526,21 @@ impl<'a> BlockPlan<'a> {
 /// A point as sampling reads it: xyz, then colour and class.
 type Record = ([f32; 3], [u8; 4]);
 
-/// The members of one chunk of points, sorted by cell: cell `c`'s run is
-/// `members[starts[c]..starts[c + 1]]` (the last one runs to the end).
+/// The members of one chunk of points, sorted by cell, in its region
+/// `members[offset..offset + len]` of the buffer all chunks share: cell `c`'s
+/// run is `starts[c]..starts[c + 1]` in the region (the last one runs to the
+/// end).
 struct ChunkMembers {
     starts: Vec<u32>,
-    members: Vec<u32>,
+    offset: usize,
+    len: usize,
+    members: Arc<Vec<u32>>,
 }
 
 impl ChunkMembers {
     fn run(&self, c: usize) -> &[u32] {
-        let end = self.starts.get(c + 1).map_or(self.members.len(), |&e| e as usize);
-        &self.members[self.starts[c] as usize..end]
+        let end = self.starts.get(c + 1).map_or(self.len, |&e| e as usize);
+        &self.members[self.offset..self.offset + self.len][self.starts[c] as usize..end]
     }
 }
 
