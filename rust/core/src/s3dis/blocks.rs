@@ -281,9 +281,10 @@ impl<'a> BlockPlan<'a> {
         const CHUNKS: usize = 16;
         // A point in one or two cells along each axis (all but the few on a
         // boundary of three or more blocks) takes a path without branches: it
-        // updates the four cells of the 2 x 2 square from its first one,
-        // `first`, `first + 1` (y), `first + ny` (x) and `first + ny + 1`, adding
-        // 0 to those it is not in. Its square is kept packed as
+        // is counted once, by its square, and its fill updates the four cells
+        // of the 2 x 2 square from its first one, `first`, `first + 1` (y),
+        // `first + ny` (x) and `first + ny + 1`, adding 0 to the cursors of
+        // those it is not in. Its square is kept packed as
         // `first | dx << 30 | dy << 31` (dx, dy: 1 if the point is in two cells
         // along the axis); the other points are kept as `SLOW`, and their cells
         // looked up again.
@@ -294,8 +295,16 @@ impl<'a> BlockPlan<'a> {
             xyz.par_chunks(chunk_len)
                 .map(|chunk| {
                     // `ny + 1` counts past the last cell leave room for the
-                    // square of a point in the last cell; they stay 0.
+                    // square of a point in the last cell; they stay 0, as a
+                    // point is in no cell past the last.
                     let mut counts = vec![0u32; cells + ny + 1];
+                    // The fast points are counted by square, one increment each
+                    // (`4 * first + 2 * dx + dy`), and the squares' counts folded
+                    // into the cells' below; but a grid with more squares than
+                    // the chunk has points, where the fold would cost more than
+                    // it saves, counts their four cells.
+                    let by_squares = 4 * cells <= chunk.len();
+                    let mut by_square = vec![0u32; if by_squares { 4 * cells } else { 0 }];
                     let squares: Vec<u32> = chunk
                         .iter()
                         .map(|p| {
@@ -305,11 +314,15 @@ impl<'a> BlockPlan<'a> {
                             let first = xl * ny + yl;
                             // Below 2^30 - 1, so that no square packs to SLOW.
                             if dx | dy <= 1 && first < (1 << 30) - 1 {
-                                let square = &mut counts[first..first + ny + 2];
-                                square[0] += 1;
-                                square[1] += dy as u32;
-                                square[ny] += dx as u32;
-                                square[ny + 1] += (dx & dy) as u32;
+                                if by_squares {
+                                    by_square[4 * first + 2 * dx + dy] += 1;
+                                } else {
+                                    let square = &mut counts[first..first + ny + 2];
+                                    square[0] += 1;
+                                    square[1] += dy as u32;
+                                    square[ny] += dx as u32;
+                                    square[ny + 1] += (dx & dy) as u32;
+                                }
                                 first as u32 | (dx as u32) << 30 | (dy as u32) << 31
                             } else {
                                 for i in xl..=xh {
@@ -321,6 +334,13 @@ impl<'a> BlockPlan<'a> {
                             }
                         })
                         .collect();
+                    for (first, n) in by_square.chunks_exact(4).enumerate() {
+                        let square = &mut counts[first..first + ny + 2];
+                        square[0] += n[0] + n[1] + n[2] + n[3];
+                        square[1] += n[1] + n[3];
+                        square[ny] += n[2] + n[3];
+                        square[ny + 1] += n[3];
+                    }
                     // counts[c] becomes the start of cell c's run; the fill below
                     // advances it to the end, i.e. the next cell's start.
                     let mut total = 0u32;
