@@ -9,6 +9,7 @@
 //! number of threads.
 
 use std::str::FromStr;
+use std::sync::Arc;
 
 use rayon::prelude::*;
 
@@ -278,30 +279,78 @@ impl<'a> BlockPlan<'a> {
         // cut into chunks, and each chunk sorts its own memberships by cell
         // (count, prefix sum, fill), in point order. A block's members are then
         // its runs in every chunk, concatenated in chunk order: increasing index
-        // order, whatever the number of threads. Each chunk's cell ranges are
-        // computed once, kept in a chunk-sized buffer that stays in cache for the
-        // second pass.
+        // order, whatever the number of threads. Each chunk's cells are found
+        // once, kept in a chunk-sized buffer for the second pass.
+        //
+        // The chunks' members share one buffer, allocated between the passes
+        // once the totals are known: glibc hands a large freed block out again
+        // (to the next room), where it returned sixteen chunk-sized ones to the
+        // kernel, and fresh memory costs a page fault per 4 KiB, which was a
+        // third of the time of this split (1 M points: 3600 faults a call, now
+        // about 450 after the first).
         const CHUNKS: usize = 16;
+        // A point in one or two cells along each axis (all but the few on a
+        // boundary of three or more blocks) takes a path without branches: it
+        // is counted once, by its square, and its fill updates the four cells
+        // of the 2 x 2 square from its first one, `first`, `first + 1` (y),
+        // `first + ny` (x) and `first + ny + 1`, adding 0 to the cursors of
+        // those it is not in. Its square is kept packed as
+        // `first | dx << 30 | dy << 31` (dx, dy: 1 if the point is in two cells
+        // along the axis); the other points are kept as `SLOW`, and their cells
+        // looked up again.
+        const SLOW: u32 = u32::MAX;
         let chunk_len = xyz.len().div_ceil(CHUNKS).max(1);
-        let chunk_lists: Vec<ChunkMembers> = parallel::install(|| {
+        let span = |p: &[f32; 3]| u64::from(x_cells.span(f64::from(p[0]))) | u64::from(y_cells.span(f64::from(p[1]))) << 32;
+        let counted: Vec<(Vec<u32>, Vec<u32>, u32)> = parallel::install(|| {
             xyz.par_chunks(chunk_len)
-                .enumerate()
-                .map(|(k, chunk)| {
-                    let mut counts = vec![0u32; cells + 1];
-                    let spans: Vec<u64> = chunk
+                .map(|chunk| {
+                    // `ny + 1` counts past the last cell leave room for the
+                    // square of a point in the last cell; they stay 0, as a
+                    // point is in no cell past the last.
+                    let mut counts = vec![0u32; cells + ny + 1];
+                    // The fast points are counted by square, one increment each
+                    // (`4 * first + 2 * dx + dy`), and the squares' counts folded
+                    // into the cells' below; but a grid with more squares than
+                    // the chunk has points, where the fold would cost more than
+                    // it saves, counts their four cells.
+                    let by_squares = 4 * cells <= chunk.len();
+                    let mut by_square = vec![0u32; if by_squares { 4 * cells } else { 0 }];
+                    let squares: Vec<u32> = chunk
                         .iter()
                         .map(|p| {
-                            let span = u64::from(x_cells.span(f64::from(p[0]))) | u64::from(y_cells.span(f64::from(p[1]))) << 32;
-                            let (xl, xh, yl, yh) = unpack(span);
-                            for i in xl..=xh {
-                                let row = &mut counts[i * ny..i * ny + ny];
-                                for count in &mut row[yl..=yh] {
-                                    *count += 1;
+                            let (xl, xh, yl, yh) = unpack(span(p));
+                            // Wrapping: an empty range (low > high) goes the slow way.
+                            let (dx, dy) = (xh.wrapping_sub(xl), yh.wrapping_sub(yl));
+                            let first = xl * ny + yl;
+                            // Below 2^30 - 1, so that no square packs to SLOW.
+                            if dx | dy <= 1 && first < (1 << 30) - 1 {
+                                if by_squares {
+                                    by_square[4 * first + 2 * dx + dy] += 1;
+                                } else {
+                                    let square = &mut counts[first..first + ny + 2];
+                                    square[0] += 1;
+                                    square[1] += dy as u32;
+                                    square[ny] += dx as u32;
+                                    square[ny + 1] += (dx & dy) as u32;
                                 }
+                                first as u32 | (dx as u32) << 30 | (dy as u32) << 31
+                            } else {
+                                for i in xl..=xh {
+                                    for count in &mut counts[i * ny + yl..=i * ny + yh] {
+                                        *count += 1;
+                                    }
+                                }
+                                SLOW
                             }
-                            span
                         })
                         .collect();
+                    for (first, n) in by_square.chunks_exact(4).enumerate() {
+                        let square = &mut counts[first..first + ny + 2];
+                        square[0] += n[0] + n[1] + n[2] + n[3];
+                        square[1] += n[1] + n[3];
+                        square[ny] += n[2] + n[3];
+                        square[ny + 1] += n[3];
+                    }
                     // counts[c] becomes the start of cell c's run; the fill below
                     // advances it to the end, i.e. the next cell's start.
                     let mut total = 0u32;
@@ -310,24 +359,79 @@ impl<'a> BlockPlan<'a> {
                         *count = total;
                         total += n;
                     }
-                    let mut starts = counts.clone();
-                    let mut members = vec![0u32; total as usize];
-                    let base = (k * chunk_len) as u32;
-                    for (offset, &span) in spans.iter().enumerate() {
-                        let (xl, xh, yl, yh) = unpack(span);
-                        for i in xl..=xh {
-                            let row = &mut counts[i * ny + yl..=i * ny + yh];
-                            for cursor in row {
-                                members[*cursor as usize] = base + offset as u32;
-                                *cursor += 1;
-                            }
-                        }
-                    }
-                    starts.truncate(cells);
-                    ChunkMembers { starts, members }
+                    (counts, squares, total)
                 })
                 .collect()
         })?;
+        // Each chunk's runs, then one spare slot that takes the fast path's
+        // writes for the cells a point is not in, whose cursors do not move.
+        // Zeroed in parallel (16 MB for a 1 M-point room): a recycled block is
+        // not fresh memory, so `vec![0; len]` would memset it on one thread.
+        let len = counted.iter().map(|&(_, _, total)| total as usize + 1).sum();
+        let mut members = Vec::with_capacity(len);
+        parallel::install(|| members.par_extend(rayon::iter::repeat_n(0u32, len)))?;
+        let mut regions = Vec::with_capacity(counted.len());
+        let mut rest = &mut members[..];
+        for &(_, _, total) in &counted {
+            let (region, after) = rest.split_at_mut(total as usize + 1);
+            regions.push(region);
+            rest = after;
+        }
+        let starts: Vec<(Vec<u32>, u32)> = parallel::install(|| {
+            counted
+                .into_par_iter()
+                .zip(regions)
+                .zip(xyz.par_chunks(chunk_len))
+                .enumerate()
+                .map(|(k, (((mut counts, squares, total), members), chunk))| {
+                    let starts = counts[..cells].to_vec();
+                    let spare = total as usize;
+                    let base = (k * chunk_len) as u32;
+                    for (offset, (&packed, p)) in squares.iter().zip(chunk).enumerate() {
+                        let point = base + offset as u32;
+                        if packed != SLOW {
+                            let first = (packed & ((1 << 30) - 1)) as usize;
+                            let (dx, dy) = ((packed >> 30 & 1) as usize, (packed >> 31) as usize);
+                            let square = &mut counts[first..first + ny + 2];
+                            // The slot of a cell in the square: its cursor if the
+                            // point is in it (`inside` is 1), else the spare slot,
+                            // by a mask rather than a branch that the ~15% of
+                            // points in one cell along an axis would mispredict.
+                            let slot = |cursor: u32, inside: usize| spare ^ ((cursor as usize ^ spare) & inside.wrapping_neg());
+                            let (a, b) = (square[0] as usize, slot(square[1], dy));
+                            let (c, d) = (slot(square[ny], dx), slot(square[ny + 1], dx & dy));
+                            members[a] = point;
+                            members[b] = point;
+                            members[c] = point;
+                            members[d] = point;
+                            square[0] += 1;
+                            square[1] += dy as u32;
+                            square[ny] += dx as u32;
+                            square[ny + 1] += (dx & dy) as u32;
+                        } else {
+                            let (xl, xh, yl, yh) = unpack(span(p));
+                            for i in xl..=xh {
+                                for cursor in &mut counts[i * ny + yl..=i * ny + yh] {
+                                    members[*cursor as usize] = point;
+                                    *cursor += 1;
+                                }
+                            }
+                        }
+                    }
+                    (starts, total)
+                })
+                .collect()
+        })?;
+        let members = Arc::new(members);
+        let mut offset = 0;
+        let chunk_lists: Vec<ChunkMembers> = starts
+            .into_iter()
+            .map(|(starts, total)| {
+                let list = ChunkMembers { offset, len: total as usize, starts, members: Arc::clone(&members) };
+                offset += total as usize + 1;
+                list
+            })
+            .collect();
         let cell_count = |c: usize| chunk_lists.iter().map(|list| list.run(c).len()).sum::<usize>();
         // Cells kept, in PointNet's order (x outer, y inner), with their counts.
         let kept: Vec<(usize, usize)> = (0..cells)
@@ -388,17 +492,21 @@ impl<'a> BlockPlan<'a> {
     }
 }
 
-/// The members of one chunk of points, sorted by cell: cell `c`'s run is
-/// `members[starts[c]..starts[c + 1]]` (the last one runs to the end).
+/// The members of one chunk of points, sorted by cell, in its region
+/// `members[offset..offset + len]` of the buffer all chunks share: cell `c`'s
+/// run is `starts[c]..starts[c + 1]` in the region (the last one runs to the
+/// end).
 struct ChunkMembers {
     starts: Vec<u32>,
-    members: Vec<u32>,
+    offset: usize,
+    len: usize,
+    members: Arc<Vec<u32>>,
 }
 
 impl ChunkMembers {
     fn run(&self, c: usize) -> &[u32] {
-        let end = self.starts.get(c + 1).map_or(self.members.len(), |&e| e as usize);
-        &self.members[self.starts[c] as usize..end]
+        let end = self.starts.get(c + 1).map_or(self.len, |&e| e as usize);
+        &self.members[self.offset..self.offset + self.len][self.starts[c] as usize..end]
     }
 }
 
@@ -468,16 +576,23 @@ impl AxisCells {
 
     #[inline]
     fn span(&self, v: f64) -> u32 {
-        if v >= 0.0 {
-            // Saturating: a coordinate past the table lands past its end.
-            let bin = (v * self.inverse_width) as usize;
-            if let Some(&entry) = self.bins.get(bin) {
-                if entry != Self::NEAR_BOUNDARY {
-                    return entry;
-                }
-            }
+        // The bin is `t = v / width` rounded to the nearest integer by adding
+        // 2^52, where the float64 ulp is 1: for 0 <= t < 2^52 the sum's bits
+        // less those of 2^52 are round(t), a few instructions where a
+        // saturating `as usize` costs a dozen. Rounding instead of truncating
+        // moves a coordinate at most half a bin (plus the product's rounding,
+        // far below a bin), within the table's slack of a bin on either side.
+        // A negative t makes a sum below 2^52 (or a negative one), whose bits
+        // wrap below those of 2^52, and a huge, infinite or NaN t (a degenerate
+        // width) makes bits far above them: either way the index falls past
+        // the table's end and the coordinate is looked up exactly. -0.0 lands
+        // in bin 0, where the rule treats it as 0.
+        const MAGIC: f64 = (1u64 << 52) as f64;
+        let bin = (v * self.inverse_width + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits());
+        match self.bins.get(bin as usize) {
+            Some(&entry) if entry != Self::NEAR_BOUNDARY => entry,
+            _ => self.exact(v),
         }
-        self.exact(v)
     }
 }
 
@@ -536,6 +651,39 @@ mod tests {
     }
 
     #[test]
+    fn every_block_holds_exactly_its_members_in_index_order() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (lattice, _, _) = grid_room();
+        // Rooms for the paths of the bucketing: points on boundaries of up to
+        // four blocks per axis, random points in several chunks, some outside
+        // every block (negative coordinates), and rooms one block deep or wide
+        // (ny or nx = 1).
+        let random: Vec<[f32; 3]> = (0..5000).map(|_| [rng.random_range(-0.3..4.0f32), rng.random_range(-0.2..3.0f32), 1.0]).collect();
+        let narrow: Vec<[f32; 3]> = lattice.iter().map(|p| [p[0], p[1] * 0.1, p[2]]).collect();
+        let deep: Vec<[f32; 3]> = lattice.iter().map(|p| [p[1] * 0.1, p[0], p[2]]).collect();
+        for xyz in [lattice, random, narrow, deep] {
+            let (rgb, label) = (vec![[0; 3]; xyz.len()], vec![0; xyz.len()]);
+            for (size, stride) in [(1.0, 1.0), (1.0, 0.5), (0.7, 0.3), (1.0, 0.25), (0.5, 1.0)] {
+                let options = BlockOptions { block_size: size, stride, min_points: 1, ..Default::default() };
+                let plan = BlockPlan::new(&xyz, &rgb, &label, &options).unwrap();
+                let ny = blocks_per_axis(plan.maxima[1], size, stride);
+                let mut kept = plan.kept.iter();
+                for c in 0..blocks_per_axis(plan.maxima[0], size, stride) * ny {
+                    let inside = members_by_scan(&xyz, (c / ny) as f64 * stride, (c % ny) as f64 * stride, size);
+                    if inside.is_empty() {
+                        continue;
+                    }
+                    assert_eq!(kept.next(), Some(&(c, inside.len())));
+                    let members: Vec<usize> = plan.chunk_lists.iter().flat_map(|list| list.run(c)).map(|&i| i as usize).collect();
+                    assert_eq!(members, inside, "cell {c}, block {size}, stride {stride}");
+                }
+                assert_eq!(kept.next(), None);
+            }
+        }
+    }
+
+    #[test]
     fn small_blocks_are_dropped_and_results_are_seeded() {
         let (xyz, rgb, label) = grid_room();
         let options = BlockOptions { min_points: 300, stride: 0.5, ..Default::default() };
@@ -576,7 +724,7 @@ mod tests {
     fn the_cell_table_equals_the_rule_for_every_coordinate() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        for (size, stride, limit) in [(1.0, 0.5, 12.0), (1.0, 1.0, 9.3), (0.7, 0.3, 3.0), (1.5, 0.1, 2.05), (1.0, 0.5, 0.4)] {
+        for (size, stride, limit) in [(1.0, 0.5, 12.0), (1.0, 1.0, 9.3), (0.7, 0.3, 3.0), (1.5, 0.1, 2.05), (1.0, 0.5, 0.4), (1.0, 0.5, 1e-40)] {
             let cells = blocks_per_axis(limit, size, stride);
             let table = AxisCells::new(cells, size, stride, limit);
             let mut values: Vec<f64> = (0..20_000).map(|_| f64::from(rng.random_range(-0.1..limit + 0.1) as f32)).collect();
