@@ -246,6 +246,116 @@ pub fn parse_plain_line(bytes: &[u8], start: usize) -> Option<(Point, usize)> {
     Some((Point { xyz, rgb }, next))
 }
 
+/// Exact powers of ten as integers, for joining a number's two digit runs.
+const POW10_INT: [u64; 8] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000];
+
+/// The 8 bytes at `at` as a little-endian word (the first byte lowest).
+#[inline]
+fn word(bytes: &[u8], at: usize) -> u64 {
+    u64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"))
+}
+
+/// A run of digits at the start of an ASCII word: how many (0-8), and their
+/// value when there are fewer than 8 (the caller refuses 8: the run may go on).
+///
+/// Per byte, `c ^ 0x30` is the digit's value for `'0'..='9'` and 10 or more
+/// for every other ASCII byte; adding `0x76` sets a byte's top bit exactly
+/// when it is 10 or more, and carries into no other byte as every byte is
+/// below 0x80. The digits' value is Lemire's eight-digit conversion after
+/// shifting the run to the top of the word (zero digits in front).
+#[inline]
+fn digit_run(w: u64) -> (usize, u64) {
+    let values = w ^ 0x3030_3030_3030_3030;
+    let non_digits = values.wrapping_add(0x7676_7676_7676_7676) & 0x8080_8080_8080_8080;
+    let count = (non_digits.trailing_zeros() / 8) as usize;
+    if count == 0 || count == 8 {
+        return (count, 0);
+    }
+    let mut v = values << (8 * (8 - count));
+    v = v.wrapping_mul(10).wrapping_add(v >> 8);
+    v = ((v & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32))
+        .wrapping_add(((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32))))
+        >> 32;
+    (count, v)
+}
+
+/// The common S3DIS line, word by word: `[-]digits[.digits]` three times and
+/// up to 3 integer digits three times, single spaces, then `\n` or `\r\n`.
+/// Where the scalar loop of [`parse_plain_line`] takes a branch per digit
+/// (mispredicted at the end of every number), this finds each run of digits
+/// by bit tricks on 8 bytes at once. It gives up (`None`) on anything else,
+/// and within 80 bytes of the end of `bytes` (it reads at most 68 bytes
+/// past `start` for a line it accepts), and the caller takes
+/// [`parse_plain_line`], whose result it equals wherever it gives one.
+#[inline]
+pub fn parse_word_line(bytes: &[u8], start: usize) -> Option<(Point, usize)> {
+    if start + 80 > bytes.len() {
+        return None;
+    }
+    let mut at = start;
+    let mut xyz = [0.0f64; 3];
+    for value in &mut xyz {
+        let negative = bytes[at] == b'-';
+        at += usize::from(negative);
+        let w = word(bytes, at);
+        if w & 0x8080_8080_8080_8080 != 0 {
+            return None;
+        }
+        let (whole_digits, whole) = digit_run(w);
+        if whole_digits == 8 {
+            return None;
+        }
+        at += whole_digits;
+        let (mut fraction_digits, mut fraction) = (0, 0);
+        if bytes[at] == b'.' {
+            let w = word(bytes, at + 1);
+            if w & 0x8080_8080_8080_8080 != 0 {
+                return None;
+            }
+            (fraction_digits, fraction) = digit_run(w);
+            if fraction_digits == 8 {
+                return None;
+            }
+            at += 1 + fraction_digits;
+        }
+        if whole_digits + fraction_digits == 0 || bytes[at] != b' ' {
+            return None;
+        }
+        at += 1;
+        // The same integer mantissa and division as the scalar path.
+        let mantissa = whole * POW10_INT[fraction_digits] + fraction;
+        let magnitude = mantissa as f64 / POW10[fraction_digits];
+        *value = if negative { -magnitude } else { magnitude };
+    }
+    let mut rgb = [0u8; 3];
+    for (k, channel) in rgb.iter_mut().enumerate() {
+        let w = word(bytes, at);
+        if w & 0x8080_8080_8080_8080 != 0 {
+            return None;
+        }
+        let (digits, value) = digit_run(w);
+        if digits == 0 || digits > 3 {
+            return None;
+        }
+        *channel = u8::try_from(value).ok()?;
+        at += digits;
+        let end = bytes[at];
+        if k < 2 {
+            if end != b' ' {
+                return None;
+            }
+            at += 1;
+        } else if end == b'\n' {
+            at += 1;
+        } else if end == b'\r' && bytes[at + 1] == b'\n' {
+            at += 2;
+        } else {
+            return None;
+        }
+    }
+    Some((Point { xyz, rgb }, at))
+}
+
 /// The outcome of trying to repair a line that did not parse.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Repair {
@@ -389,6 +499,61 @@ mod tests {
         let two = b"1 2 3 4 5 6\n7 8 9 10 11 12\n";
         let (_, next) = parse_plain_line(two, 0).unwrap();
         assert_eq!(parse_plain_line(two, next).unwrap().0.rgb, [10, 11, 12]);
+    }
+
+    #[test]
+    fn the_word_path_equals_the_scalar_path_wherever_it_answers() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        // Pieces of lines, common and odd: lines are strung from them at random.
+        let numbers = [
+            "-15.609", "39.505", "2.214", "0", "-0.000", "5.", ".5", "-.5", "+2.5", "1234567.1234567",
+            "12345678.5", "1.12345678", "99999999", "1e3", "-", ".", "", "3.1.4", "7a", "0.0000001",
+        ];
+        let channels = ["71", "0", "255", "256", "007", "106.000", "1.5", "-1", "", "2550", "x"];
+        let separators = [" ", " ", " ", " ", "  ", "\t", "\x00", "\u{e9}", ","];
+        let ends = ["\n", "\n", "\r\n", " \n", "\r", "", "\t\n", " 7\n"];
+        let mut accepted = 0;
+        for trial in 0..200_000 {
+            let mut line = String::new();
+            // Whether the line is of the common form the word path must take.
+            let mut common = trial % 2 == 0;
+            for field in 0..6 {
+                let piece = if trial % 2 == 0 {
+                    // Mostly well-formed lines, so the accepting path is exercised.
+                    if field < 3 {
+                        format!("{}{}.{:0width$}", if rng.random_bool(0.5) { "-" } else { "" }, rng.random_range(0..100_000), rng.random_range(0..1000), width = rng.random_range(0..5))
+                    } else {
+                        let channel = rng.random_range(0..300);
+                        common &= channel <= 255;
+                        channel.to_string()
+                    }
+                } else if field < 3 {
+                    numbers[rng.random_range(0..numbers.len())].to_string()
+                } else {
+                    channels[rng.random_range(0..channels.len())].to_string()
+                };
+                line.push_str(&piece);
+                if field < 5 {
+                    let separator = if trial % 2 == 0 && rng.random_bool(0.95) { " " } else { separators[rng.random_range(0..separators.len())] };
+                    common &= separator == " ";
+                    line.push_str(separator);
+                }
+            }
+            let end = if trial % 2 == 0 && rng.random_bool(0.9) { "\n" } else { ends[rng.random_range(0..ends.len())] };
+            common &= end == "\n" || end == "\r\n";
+            line.push_str(end);
+            let mut bytes = line.clone().into_bytes();
+            bytes.extend_from_slice(b"1 2 3 4 5 6\n");
+            bytes.resize(bytes.len() + 80, b'\n');
+            let fast = parse_word_line(&bytes, 0);
+            if fast.is_some() {
+                accepted += 1;
+                assert_eq!(parse_plain_line(&bytes, 0), fast, "{}", escape(line.as_bytes()));
+            }
+            assert!(fast.is_some() || !common, "the word path refused {}", escape(line.as_bytes()));
+        }
+        assert!(accepted > 30_000, "{accepted}");
     }
 
     #[test]

@@ -173,7 +173,7 @@ fn parse_chunk(bytes: &[u8], policy: BadLinePolicy) -> ChunkResult {
     let mut lines = 0u64;
     let mut start = 0usize;
     while start < bytes.len() {
-        if let Some((point, next)) = parse::parse_plain_line(bytes, start) {
+        if let Some((point, next)) = parse::parse_word_line(bytes, start).or_else(|| parse::parse_plain_line(bytes, start)) {
             points.push(point);
             lines += 1;
             start = next;
