@@ -25,9 +25,14 @@ fn report_rows(report: Vec<ReportEntry>) -> Report {
         .collect()
 }
 
-fn rows<T: numpy::Element + Copy, const K: usize>(values: Vec<[T; K]>) -> Array2<T> {
+/// (N, K) rows as a numpy-ready array, reusing the Vec's memory: rows of K
+/// plain values are K values in a row, so the cast moves no data (a room's
+/// xyz and colours, 15 MB a million points, used to be copied here).
+fn rows<T: numpy::Element + bytemuck::Pod, const K: usize>(values: Vec<[T; K]>) -> Array2<T> {
     let n = values.len();
-    Array2::from_shape_vec((n, K), values.into_iter().flatten().collect()).expect("n rows of K")
+    let flat = bytemuck::allocation::try_cast_vec::<[T; K], T>(values)
+        .unwrap_or_else(|(_, values)| values.into_iter().flatten().collect());
+    Array2::from_shape_vec((n, K), flat).expect("n rows of K")
 }
 
 /// The fields of a room as a dict of numpy arrays (the Python `Room` wraps it).
