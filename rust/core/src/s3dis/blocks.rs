@@ -163,8 +163,8 @@ pub fn block_seed(seed: u64, cell: usize) -> u64 {
     mix(seed ^ mix(cell as u64))
 }
 
-/// Checks that a room's arrays agree in length and its points are finite, and
-/// returns its maxima (zero for a room without points): the grid and the last
+/// Checks that a room's arrays agree in length, fit u32 indices and its
+/// points are finite, and returns its maxima (zero for a room without points): the grid and the last
 /// three feature channels depend on them.
 pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Result<[f64; 3]> {
     if rgb.len() != xyz.len() || label.len() != xyz.len() {
@@ -177,6 +177,14 @@ pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Re
     }
     if xyz.is_empty() {
         return Ok([0.0; 3]);
+    }
+    // Members are kept as u32 point indices.
+    if xyz.len() > u32::MAX as usize {
+        return Err(Error::invalid(format!(
+            "a room of {} points is too large to cut into blocks (at most {}); split it first",
+            xyz.len(),
+            u32::MAX
+        )));
     }
     // Finiteness and maxima in one parallel pass: per chunk, the first bad
     // point (if any) and the maxima (plain comparisons, exact in float32).
