@@ -3,7 +3,7 @@
 from contextnet3d.models.config import PRESETS, ROOT, ContextNetConfig
 from contextnet3d.models.contextnet import ContextNet3D, FeatureLevel, TreeAggregation
 from contextnet3d.models.factory import build_model, list_models, model_config
-from contextnet3d.models.pointnet import PointNetCls, PointNetSemSeg
+from contextnet3d.models.pointnet import PointNetCls, PointNetPartSeg, PointNetSemSeg
 
 __all__ = [
     "PRESETS",
@@ -12,6 +12,7 @@ __all__ = [
     "ContextNetConfig",
     "FeatureLevel",
     "PointNetCls",
+    "PointNetPartSeg",
     "PointNetSemSeg",
     "TreeAggregation",
     "build_model",

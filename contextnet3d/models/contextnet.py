@@ -277,17 +277,23 @@ class ContextNet3D(nn.Module):
         return logits[:, 0] if cfg.task == "cls" else logits
 
     def _one_hot(self, category: Tensor | None, points: Tensor) -> Tensor:
-        k = self.config.num_categories
-        b = points.shape[0]
-        if category is None or category.shape != (b,) or category.dtype != torch.int64:
-            got = None if category is None else (tuple(category.shape), category.dtype)
-            raise ValueError(
-                f"part segmentation needs category, an int64 tensor of shape ({b},) with "
-                f"values in [0, {k}), got {got}"
-            )
-        if not torch.compiler.is_compiling() and bool(((category < 0) | (category >= k)).any()):
-            raise ValueError(
-                f"category values must lie in [0, {k}) (num_categories), got "
-                f"min {int(category.min())}, max {int(category.max())}"
-            )
-        return F.one_hot(category, k).to(points.dtype).unsqueeze(1)  # (B, 1, K)
+        return category_one_hot(category, points, self.config.num_categories)
+
+
+def category_one_hot(category: Tensor | None, points: Tensor, num_categories: int) -> Tensor:
+    """The (B, 1, K) one-hot object category that part segmentation networks take
+    beside their features, after checking ``category`` is (B,) int64 in [0, K)."""
+    k = num_categories
+    b = points.shape[0]
+    if category is None or category.shape != (b,) or category.dtype != torch.int64:
+        got = None if category is None else (tuple(category.shape), category.dtype)
+        raise ValueError(
+            f"part segmentation needs category, an int64 tensor of shape ({b},) with "
+            f"values in [0, {k}), got {got}"
+        )
+    if not torch.compiler.is_compiling() and bool(((category < 0) | (category >= k)).any()):
+        raise ValueError(
+            f"category values must lie in [0, {k}) (num_categories), got "
+            f"min {int(category.min())}, max {int(category.max())}"
+        )
+    return F.one_hot(category, k).to(points.dtype).unsqueeze(1)  # (B, 1, K)

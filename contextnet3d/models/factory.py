@@ -9,11 +9,12 @@ from torch import nn
 
 from contextnet3d.models.config import PRESETS, ContextNetConfig
 from contextnet3d.models.contextnet import ContextNet3D
-from contextnet3d.models.pointnet import PointNetCls, PointNetSemSeg
+from contextnet3d.models.pointnet import PointNetCls, PointNetPartSeg, PointNetSemSeg
 
 _POINTNET: dict[str, tuple[type[nn.Module], int]] = {
     "pointnet_cls": (PointNetCls, 3),
     "pointnet_semseg": (PointNetSemSeg, 9),
+    "pointnet_partseg": (PointNetPartSeg, 3),
 }
 
 
@@ -59,15 +60,18 @@ def build_model(
             ``paper_semseg`` (the paper's sizes), ``tiny_*`` (narrow, for CPU runs and
             tests), ``kd_baseline_*`` (the ablation's "baseline with k-d tree guided":
             local_cues, global_cues and progressive off), ``pointnet_cls``,
-            ``pointnet_semseg`` (vanilla PointNet, no T-Nets).
+            ``pointnet_semseg``, ``pointnet_partseg`` (vanilla PointNet, no T-Nets).
         num_classes: output classes.
         in_channels: channels per point; None takes the preset's (3, or 9 for semseg).
-        num_categories: object categories for part segmentation.
+        num_categories: object categories for part segmentation (3DContextNet and
+            PointNet alike).
         **overrides: any ``ContextNetConfig`` field (e.g. ``local_cues=False``), or for
             PointNet its constructor arguments.
     """
     if preset in _POINTNET:
         cls, default_channels = _POINTNET[preset]
+        if cls is PointNetPartSeg:
+            overrides = {"num_categories": num_categories, **overrides}
         return cls(num_classes, in_channels or default_channels, **overrides)
     return ContextNet3D(
         model_config(

@@ -5,7 +5,11 @@ point, max-pool over the cloud, then
 - classification: FC 512 -> FC 256 -> classes, dropout 0.3 after each FC layer
   (PointNet keeps 70 %);
 - semantic segmentation: the global feature through FC 256 -> FC 128, broadcast to
-  every point beside its 1024-d feature, MLP 512 -> 256, dropout 0.3, classes.
+  every point beside its 1024-d feature, MLP 512 -> 256, dropout 0.3, classes;
+- part segmentation: a shared MLP (64, 128, 128, 512, 2048) whose every layer's
+  output is kept, max-pool of the last; each point's five features beside the
+  2048-d global feature and the one-hot object category, MLP 256 -> 256 -> 128,
+  dropout 0.2, parts.
 Channels last, same layers as 3DContextNet (``TreeLinear``) so the comparison is fair.
 """
 
@@ -17,7 +21,7 @@ from torch import Tensor, nn
 
 from contextnet3d.layers.tree_linear import TreeLinear
 from contextnet3d.layers.tree_ops import tree_max_pool
-from contextnet3d.models.contextnet import check_points
+from contextnet3d.models.contextnet import category_one_hot, check_points
 
 
 def _stack(c_in: int, widths: Sequence[int]) -> tuple[nn.ModuleList, int]:
@@ -107,6 +111,57 @@ class PointNetSemSeg(nn.Module):
         for layer in self.global_mlp:
             g = layer([g])
         x = self.seg_mlp[0]([x, g])  # the global part is multiplied once per cloud
+        for layer in self.seg_mlp[1:]:
+            x = layer([x])
+        return self.classifier([self.dropout(x)])
+
+
+class PointNetPartSeg(nn.Module):
+    """PointNet part segmentation (no T-Nets), for ShapeNet part.
+
+    Args:
+        num_classes: part labels (50 for ShapeNet part).
+        in_channels: channels per point.
+        point_widths: shared per-point MLP; every layer's output is a skip to the
+            segmentation MLP, and the last one is max-pooled into the global feature.
+        seg_widths: shared MLP on [the skips, global feature, one-hot category].
+        num_categories: object categories (16 for ShapeNet part).
+        dropout: before the classifier.
+    """
+
+    def __init__(
+        self,
+        num_classes: int,
+        in_channels: int = 3,
+        point_widths: Sequence[int] = (64, 128, 128, 512, 2048),
+        seg_widths: Sequence[int] = (256, 256, 128),
+        num_categories: int = 16,
+        dropout: float = 0.2,
+    ) -> None:
+        super().__init__()
+        self.in_channels = in_channels
+        self.num_categories = num_categories
+        self.point_mlp, c_global = _stack(in_channels, point_widths)
+        # The global feature and the category are one vector per cloud: their
+        # products are taken once per cloud, not once per point.
+        seg = [TreeLinear([*point_widths, c_global, num_categories], seg_widths[0])]
+        seg_rest, c = _stack(seg_widths[0], seg_widths[1:])
+        self.seg_mlp = nn.ModuleList([*seg, *seg_rest])
+        self.dropout = nn.Dropout(dropout)
+        self.classifier = TreeLinear([c], num_classes, norm=False, act=False)
+
+    def forward(self, points: Tensor, category: Tensor | None = None) -> Tensor:
+        """Args: points (B, N, C); category (B,) int64 object category.
+        Returns: (B, N, num_classes) logits."""
+        check_points(points, self.in_channels, 1, model="PointNetPartSeg")
+        one_hot = category_one_hot(category, points, self.num_categories)
+        skips = []
+        x = points
+        for layer in self.point_mlp:
+            x = layer([x])
+            skips.append(x)
+        g = tree_max_pool(x, x.shape[1])
+        x = self.seg_mlp[0]([*skips, g, one_hot])
         for layer in self.seg_mlp[1:]:
             x = layer([x])
         return self.classifier([self.dropout(x)])

@@ -10,7 +10,7 @@ from types import ModuleType
 import torch
 from torch import Tensor, nn
 
-from contextnet3d.models import ContextNet3D
+from contextnet3d.models import ContextNet3D, PointNetPartSeg
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -39,7 +39,10 @@ def inputs(model: nn.Module, batch: int = 2, n: int | None = None, seed: int = 0
             out["category"] = torch.randint(0, cfg.num_categories, (batch,), generator=g)
         return out
     n = n or 64
-    return {"points": torch.randn(batch, n, model.in_channels, generator=g)}  # type: ignore[arg-type]
+    out = {"points": torch.randn(batch, n, model.in_channels, generator=g)}  # type: ignore[arg-type]
+    if isinstance(model, PointNetPartSeg):
+        out["category"] = torch.randint(0, model.num_categories, (batch,), generator=g)
+    return out
 
 
 def randomize_batch_norm(model: nn.Module, seed: int = 0) -> None:

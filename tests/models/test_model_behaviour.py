@@ -13,7 +13,7 @@ from contextnet3d.models import build_model
 from .model_helpers import inputs, randomize_batch_norm
 
 
-@pytest.mark.parametrize("name", ["tiny_cls", "tiny_partseg", "pointnet_semseg"])
+@pytest.mark.parametrize("name", ["tiny_cls", "tiny_partseg", "pointnet_semseg", "pointnet_partseg"])
 def test_eval_mode_is_deterministic_and_train_mode_uses_dropout(name: str) -> None:
     torch.manual_seed(0)
     model = build_model(name, num_classes=5)
@@ -47,6 +47,30 @@ def test_tiny_model_overfits_a_handful_of_clouds() -> None:
     model.eval()
     with torch.no_grad():
         assert torch.equal(model(clouds).argmax(1), labels)
+
+
+def test_pointnet_part_segmentation_learns_parts_that_depend_on_the_category() -> None:
+    # The same clouds carry different part labels in two categories: only a model
+    # that reads the category can fit both.
+    torch.manual_seed(0)
+    model = build_model(
+        "pointnet_partseg", num_classes=4, num_categories=2, dropout=0.0,
+        point_widths=(32, 64, 64, 128, 256), seg_widths=(64, 64, 32),
+    )  # fmt: skip
+    clouds = torch.randn(3, 64, 3).repeat(2, 1, 1)
+    category = torch.tensor([0, 0, 0, 1, 1, 1])
+    labels = (clouds[..., 0] > 0).long() + 2 * category[:, None]
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    # Long enough for the BatchNorm running statistics, which eval uses, to settle.
+    for _ in range(150):
+        loss = F.cross_entropy(model(clouds, category).transpose(1, 2), labels)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    model.eval()
+    with torch.no_grad():
+        accuracy = (model(clouds, category).argmax(-1) == labels).float().mean().item()
+    assert accuracy > 0.95
 
 
 def test_tiny_segmentation_overfits_point_labels() -> None:

@@ -54,6 +54,11 @@ def test_part_segmentation_category() -> None:
 def test_pointnet_checks_too() -> None:
     with pytest.raises(ValueError, match=r"built for 9 channels"):
         build_model("pointnet_semseg", num_classes=13)(torch.randn(1, 64, 3))
+    partseg = build_model("pointnet_partseg", num_classes=50)
+    with pytest.raises(ValueError, match=r"part segmentation needs category"):
+        partseg(torch.randn(2, 64, 3))
+    with pytest.raises(ValueError, match=r"category values must lie in \[0, 16\)"):
+        partseg(torch.randn(2, 64, 3), torch.tensor([0, 16]))
 
 
 def test_bad_names_and_configs() -> None:

@@ -83,3 +83,16 @@ def test_paper_segmentation_hourglass_by_hand() -> None:
     delta = (3 - 9) * (64 + 64 + 128 + 128) + 16 * 256 + (50 - 13) * (256 + 1)
     n_part = sum(p.numel() for p in part.parameters())
     assert n_part - sum(p.numel() for p in model.parameters()) == delta
+
+
+def test_pointnet_part_segmentation_by_hand() -> None:
+    # Shared MLP 3 -> 64 -> 128 -> 128 -> 512 -> 2048, each Linear without bias and a
+    # BatchNorm (2 per channel).
+    widths = [64, 128, 128, 512, 2048]
+    point = sum(c_in * w + 2 * w for c_in, w in zip([3, *widths[:-1]], widths))
+    # Segmentation MLP: the five skips (2880) + global 2048 + one-hot 16 = 4944 -> 256,
+    # then 256 -> 256 -> 128, each with BatchNorm; classifier 128 -> 50 with a bias.
+    seg = (4944 * 256 + 2 * 256) + (256 * 256 + 2 * 256) + (256 * 128 + 2 * 128)
+    classifier = 128 * 50 + 50
+    model = build_model("pointnet_partseg", num_classes=50)
+    assert sum(q.numel() for q in model.parameters()) == point + seg + classifier == 2_516_338

@@ -18,7 +18,7 @@ NUM_CLASSES = {"cls": 40, "semseg": 13, "partseg": 50}
 
 def test_registry_names_the_issue_presets() -> None:
     for name in ["paper_cls", "paper_partseg", "paper_semseg", "tiny_cls", "tiny_partseg",
-                 "tiny_semseg", "pointnet_cls", "pointnet_semseg", "kd_baseline_cls",
+                 "tiny_semseg", "pointnet_cls", "pointnet_semseg", "pointnet_partseg", "kd_baseline_cls",
                  "kd_baseline_semseg", "kd_baseline_partseg"]:
         assert name in ALL
 
