@@ -6,6 +6,7 @@ levels is a reshape (no neighbour search, no gather).
 """
 
 from contextnet3d.layers.dense_level import DenseLevelMLP
+from contextnet3d.layers.fold_cache import FoldCache
 from contextnet3d.layers.non_local import NonLocalRegions
 from contextnet3d.layers.recalibration import RegionRecalibration
 from contextnet3d.layers.tree_linear import TreeLinear
@@ -13,6 +14,7 @@ from contextnet3d.layers.tree_ops import broadcast_add_, tree_max_pool
 
 __all__ = [
     "DenseLevelMLP",
+    "FoldCache",
     "NonLocalRegions",
     "RegionRecalibration",
     "TreeLinear",

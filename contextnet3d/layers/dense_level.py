@@ -24,6 +24,7 @@ from contextnet3d.layers.tree_linear import (
     folded_batch_norm,
     normalize_activate,
 )
+from contextnet3d.layers.fold_cache import FoldCache
 from contextnet3d.layers.tree_ops import broadcast_add_
 
 
@@ -59,6 +60,7 @@ class DenseLevelMLP(nn.Module):
             ]
         )
         self.norms = nn.ModuleList([nn.BatchNorm1d(w) for w in self.widths])
+        self.fold_cache = FoldCache()
         self.reset_parameters()
 
     @property
@@ -112,13 +114,18 @@ class DenseLevelMLP(nn.Module):
             raise ValueError(f"DenseLevelMLP expects {len(self.in_channels)} parts, got {len(parts)}")
         k_layers = len(self.widths)
         weights: list[Tensor] = list(self.source_weights)
-        shift: list[Tensor | None] = [None] * k_layers
+        bias: Tensor | None = None
         if not self.training:
-            # Inference: fold every BatchNorm into the rows of the layer it follows.
-            scales, shifts = zip(*(folded_batch_norm(self._norm(k)) for k in range(k_layers)))
-            for src, first in enumerate(self.first_layer):
-                weights[src] = weights[src] * torch.cat(scales[first:])[:, None]
-            shift = list(shifts)
+            # Inference: fold every BatchNorm into the rows of the layer it follows;
+            # the shifts become one bias for all K layers.
+            def fold() -> tuple[list[Tensor], Tensor]:
+                scales, shifts = zip(*(folded_batch_norm(self._norm(k)) for k in range(k_layers)))
+                folded = [w * torch.cat(scales[first:])[:, None] for w, first in zip(weights, self.first_layer)]
+                return folded, torch.cat(shifts)
+
+            norms = [self._norm(k) for k in range(k_layers)]
+            sources = [*weights, *(t for n in norms for t in (n.weight, n.bias, n.running_mean, n.running_var) if t is not None)]
+            weights, bias = self.fold_cache.get(sources, tuple(n.eps for n in norms), fold)
         points = parts[0]
         b, n, _ = points.shape
         n_in = len(self.in_channels)
@@ -132,8 +139,8 @@ class DenseLevelMLP(nn.Module):
                     acc = F.linear(p, w) if acc is None else acc + F.linear(p, w)
             assert acc is not None
             coarse = acc if coarse is None else broadcast_add_(acc, coarse)
-        if not self.training:
-            bias = torch.cat([s for s in shift if s is not None]).to(points.dtype)
+        if bias is not None:
+            bias = bias.to(points.dtype)
             coarse = bias.view(1, 1, -1) if coarse is None else coarse + bias
         sources = [points.reshape(b * n, -1)]
         h: Tensor | None = None

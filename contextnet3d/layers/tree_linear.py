@@ -17,6 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from contextnet3d.layers.fold_cache import FoldCache
 from contextnet3d.layers.tree_ops import broadcast_add_
 
 
@@ -69,7 +70,8 @@ class TreeLinear(nn.Module):
         act: ReLU at the end.
 
     With the module in eval mode the BatchNorm is folded into the weights and bias, so
-    inference is matrix multiplications, broadcast additions and a ReLU.
+    inference is matrix multiplications, broadcast additions and a ReLU; without
+    gradients the folded weights are kept between calls (``fold_cache``).
     """
 
     def __init__(
@@ -91,6 +93,7 @@ class TreeLinear(nn.Module):
         self.norm = nn.BatchNorm1d(out_features) if norm else None
         self.bias = None if norm else nn.Parameter(torch.empty(out_features))
         self.act = act
+        self.fold_cache = FoldCache()
         self.reset_parameters()
 
     def reset_parameters(self) -> None:
@@ -109,9 +112,15 @@ class TreeLinear(nn.Module):
     def effective_weights(self) -> tuple[list[Tensor], Tensor | None]:
         """Weights per part and bias, with the BatchNorm folded in when in eval mode."""
         weights = list(self.weights)
-        if self.norm is not None and not self.training:
-            scale, shift = folded_batch_norm(self.norm)
-            return [w * scale[:, None] for w in weights], shift
+        norm = self.norm
+        if norm is not None and not self.training:
+
+            def fold() -> tuple[list[Tensor], Tensor | None]:
+                scale, shift = folded_batch_norm(norm)
+                return [w * scale[:, None] for w in weights], shift
+
+            sources = [*weights, *(t for t in (norm.weight, norm.bias, norm.running_mean, norm.running_var) if t is not None)]
+            return self.fold_cache.get(sources, norm.eps, fold)
         return weights, self.bias
 
     def forward(self, parts: Sequence[Tensor]) -> Tensor:
