@@ -2,12 +2,63 @@
 //! channels: the part every way of choosing blocks (the grid of
 //! [`room_blocks`](super::blocks::room_blocks), random crops) shares.
 
+use std::str::FromStr;
+
 use rayon::prelude::*;
 
-use super::blocks::{BlockOptions, Features, Sampling};
 use crate::error::{Error, Result};
 use crate::parallel;
 use crate::sampling::resample;
+
+/// How a block of `count` points is brought to `num_point`: the rules of
+/// [`resample`](crate::sampling::resample) (`NoReplacement`, or PointNet's `sample_data`).
+pub use crate::sampling::ResampleMode as Sampling;
+
+/// The 9 channels of a block point. Both layouts are
+/// `[cx, cy, z, r, g, b, x/max_x, y/max_y, z/max_z]` with colour in [0, 1] and
+/// the room's maxima; they differ in the centre of `cx, cy`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Features {
+    /// PointNet's: `x - (min_x + block/2)` with `min_x` the minimum over the
+    /// block's *sampled* points, so the same block can shift with the seed.
+    PointNet,
+    /// `x - (x0 + block/2)`: centred on the block's geometric centre, which
+    /// depends only on the grid; points lie in [-block/2, block/2].
+    Centered,
+}
+
+impl Features {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Features::PointNet => "pointnet",
+            Features::Centered => "centered",
+        }
+    }
+}
+
+impl FromStr for Features {
+    type Err = Error;
+
+    fn from_str(text: &str) -> Result<Self> {
+        match text {
+            "pointnet" => Ok(Features::PointNet),
+            "centered" => Ok(Features::Centered),
+            other => Err(Error::invalid(format!(
+                "unknown features {other:?}; use \"pointnet\" or \"centered\""
+            ))),
+        }
+    }
+}
+
+/// How every block is sampled and written: its size (for the centre of
+/// `cx, cy`), its points, the sampling rule and the feature layout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct BlockSampling {
+    pub block_size: f64,
+    pub num_point: usize,
+    pub sampling: Sampling,
+    pub features: Features,
+}
 
 /// Channels per point of a block's features.
 pub const CHANNELS: usize = 9;
@@ -70,7 +121,7 @@ pub(crate) struct BlockWriter {
 impl BlockWriter {
     /// `maxima`: the room's maxima, by which the last three channels are
     /// normalised.
-    pub fn new(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], maxima: [f64; 3], options: &BlockOptions) -> Result<Self> {
+    pub fn new(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], maxima: [f64; 3], options: BlockSampling) -> Result<Self> {
         let records = parallel::install(|| {
             xyz.par_iter()
                 .zip(rgb.par_iter())

@@ -8,56 +8,15 @@
 //! parallel, each with its own random stream, so results do not depend on the
 //! number of threads.
 
-use std::str::FromStr;
 use std::sync::Arc;
 
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::parallel;
-use super::block_features::{check_output, par_block_rows, BlockWriter, Record};
+use super::block_features::{check_output, par_block_rows, BlockSampling, BlockWriter, Record};
 
-pub use super::block_features::CHANNELS;
-
-/// How a block of `count` points is brought to `num_point`: the rules of
-/// [`resample`] (`NoReplacement`, or PointNet's `sample_data`).
-pub use crate::sampling::ResampleMode as Sampling;
-
-/// The 9 channels of a block point. Both layouts are
-/// `[cx, cy, z, r, g, b, x/max_x, y/max_y, z/max_z]` with colour in [0, 1] and
-/// the room's maxima; they differ in the centre of `cx, cy`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Features {
-    /// PointNet's: `x - (min_x + block/2)` with `min_x` the minimum over the
-    /// block's *sampled* points, so the same block can shift with the seed.
-    PointNet,
-    /// `x - (x0 + block/2)`: centred on the block's geometric centre, which
-    /// depends only on the grid; points lie in [-block/2, block/2].
-    Centered,
-}
-
-impl Features {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Features::PointNet => "pointnet",
-            Features::Centered => "centered",
-        }
-    }
-}
-
-impl FromStr for Features {
-    type Err = Error;
-
-    fn from_str(text: &str) -> Result<Self> {
-        match text {
-            "pointnet" => Ok(Features::PointNet),
-            "centered" => Ok(Features::Centered),
-            other => Err(Error::invalid(format!(
-                "unknown features {other:?}; use \"pointnet\" or \"centered\""
-            ))),
-        }
-    }
-}
+pub use super::block_features::{Features, Sampling, CHANNELS};
 
 /// Parameters of [`room_blocks`]; the defaults are PointNet's training ones.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,6 +46,12 @@ impl Default for BlockOptions {
 }
 
 impl BlockOptions {
+    /// The part of the options that says how a block's points are sampled
+    /// and written, whatever chose the block.
+    pub(crate) fn block_sampling(&self) -> BlockSampling {
+        BlockSampling { block_size: self.block_size, num_point: self.num_point, sampling: self.sampling, features: self.features }
+    }
+
     pub fn validate(&self) -> Result<()> {
         if !(self.block_size.is_finite() && self.block_size > 0.0) {
             return Err(Error::invalid(format!("block_size must be a positive number of metres, got {}", self.block_size)));
@@ -478,7 +443,7 @@ impl<'a> BlockPlan<'a> {
         if kept.is_empty() {
             return Ok(());
         }
-        let writer = BlockWriter::new(xyz, rgb, label, maxima, &options)?;
+        let writer = BlockWriter::new(xyz, rgb, label, maxima, options.block_sampling())?;
         parallel::install(|| {
             par_block_rows(num_point, features, labels, indices)
                 .enumerate()

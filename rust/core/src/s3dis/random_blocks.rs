@@ -78,7 +78,7 @@ pub fn random_blocks_into(
         return Err(Error::invalid(format!("cannot draw {count} blocks from a room without points")));
     }
     let grid = PointGrid::new(xyz, options.block.block_size, maxima);
-    let writer = BlockWriter::new(xyz, rgb, label, maxima, &options.block)?;
+    let writer = BlockWriter::new(xyz, rgb, label, maxima, options.block.block_sampling())?;
     let drawn: Vec<([f64; 2], i64)> = parallel::install(|| {
         par_block_rows(num_point, features, labels, indices)
             .enumerate()
