@@ -76,6 +76,67 @@ pub(crate) struct BlockRows<'a> {
     pub indices: &'a mut [i64],
 }
 
+/// Checks that a room's arrays agree in length, fit u32 indices and its
+/// points are finite, and returns its maxima (zero for a room without points): the grid and the last
+/// three feature channels depend on them.
+pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Result<[f64; 3]> {
+    if rgb.len() != xyz.len() || label.len() != xyz.len() {
+        return Err(Error::invalid(format!(
+            "xyz, rgb and label must hold the same number of points, got {}, {} and {}",
+            xyz.len(),
+            rgb.len(),
+            label.len()
+        )));
+    }
+    if xyz.is_empty() {
+        return Ok([0.0; 3]);
+    }
+    // Members are kept as u32 point indices.
+    if xyz.len() > u32::MAX as usize {
+        return Err(Error::invalid(format!(
+            "a room of {} points is too large to cut into blocks (at most {}); split it first",
+            xyz.len(),
+            u32::MAX
+        )));
+    }
+    // Finiteness and maxima in one parallel pass: per chunk, the first bad
+    // point (if any) and the maxima (plain comparisons, exact in float32).
+    let scanned: Vec<(Option<usize>, [f32; 3])> = parallel::install(|| {
+        xyz.par_chunks(1 << 16)
+            .enumerate()
+            .map(|(k, chunk)| {
+                let mut maxima = [f32::NEG_INFINITY; 3];
+                let mut finite = true;
+                for p in chunk {
+                    for axis in 0..3 {
+                        let v = p[axis];
+                        finite &= v.is_finite();
+                        if v > maxima[axis] {
+                            maxima[axis] = v;
+                        }
+                    }
+                }
+                let bad = if finite { None } else { chunk.iter().position(|p| !p.iter().all(|v| v.is_finite())).map(|i| (k << 16) + i) };
+                (bad, maxima)
+            })
+            .collect()
+    })?;
+    if let Some(bad) = scanned.iter().find_map(|&(bad, _)| bad) {
+        return Err(Error::invalid(format!("xyz[{bad}] = {:?} is not finite", xyz[bad])));
+    }
+    let mut maxima = [f64::NEG_INFINITY; 3];
+    for (_, chunk_maxima) in &scanned {
+        for axis in 0..3 {
+            // In chunk order, as a serial scan would take them.
+            let v = f64::from(chunk_maxima[axis]);
+            if v > maxima[axis] {
+                maxima[axis] = v;
+            }
+        }
+    }
+    Ok(maxima)
+}
+
 /// Checks that an output holds `blocks` blocks of `num_point` rows each.
 pub(crate) fn check_output(blocks: usize, num_point: usize, features: &[f32], labels: &[u8], indices: &[i64]) -> Result<()> {
     let rows = blocks * num_point;

@@ -13,8 +13,8 @@
 use rand::{Rng, RngCore};
 use rayon::prelude::*;
 
-use super::block_features::{check_output, par_block_rows, BlockWriter, CHANNELS};
-use super::blocks::{room_extent, BlockOptions, Blocks};
+use super::block_features::{check_output, par_block_rows, room_extent, BlockWriter, CHANNELS};
+use super::blocks::{BlockOptions, Blocks};
 use crate::error::{Error, Result};
 use crate::parallel;
 use crate::random;
