@@ -171,21 +171,9 @@ impl<'a> BlockPlan<'a> {
         if xyz.is_empty() {
             return Ok(empty(maxima));
         }
-        let (block_size, stride) = (options.block_size, options.stride);
-        let nx = blocks_per_axis(maxima[0], block_size, stride);
-        let ny = blocks_per_axis(maxima[1], block_size, stride);
-        let cells = nx.checked_mul(ny).filter(|&c| c <= 1 << 32).ok_or_else(|| {
-            Error::invalid(format!(
-                "a {nx} x {ny} grid of blocks is too large; is the room in metres and shifted to the origin?"
-            ))
-        })?;
-        if nx > usize::from(u16::MAX) || ny > usize::from(u16::MAX) {
-            return Err(Error::invalid(format!(
-                "a {nx} x {ny} grid of blocks is too large (at most 65535 per axis); is the room in metres?"
-            )));
-        }
-        let x_cells = AxisCells::new(nx, block_size, stride, maxima[0]);
-        let y_cells = AxisCells::new(ny, block_size, stride, maxima[1]);
+        let stride = options.stride;
+        let grid = CellGrid::new(&options, maxima)?;
+        let (cells, ny) = (grid.cells, grid.ny);
 
         // A parallel counting sort of (point, cell) memberships: the points are
         // cut into chunks, and each chunk sorts its own memberships by cell
@@ -201,78 +189,10 @@ impl<'a> BlockPlan<'a> {
         // third of the time of this split (1 M points: 3600 faults a call, now
         // about 450 after the first).
         const CHUNKS: usize = 16;
-        // A point in one or two cells along each axis (all but the few on a
-        // boundary of three or more blocks) takes a path without branches: it
-        // is counted once, by its square, and its fill updates the four cells
-        // of the 2 x 2 square from its first one, `first`, `first + 1` (y),
-        // `first + ny` (x) and `first + ny + 1`, adding 0 to the cursors of
-        // those it is not in. Its square is kept packed as
-        // `first | dx << 30 | dy << 31` (dx, dy: 1 if the point is in two cells
-        // along the axis); the other points are kept as `SLOW`, and their cells
-        // looked up again.
-        const SLOW: u32 = u32::MAX;
         let chunk_len = xyz.len().div_ceil(CHUNKS).max(1);
-        let span = |p: &[f32; 3]| u64::from(x_cells.span(f64::from(p[0]))) | u64::from(y_cells.span(f64::from(p[1]))) << 32;
         let counted: Vec<(Vec<u32>, Vec<u32>, u32)> = parallel::install(|| {
             xyz.par_chunks(chunk_len)
-                .map(|chunk| {
-                    // `ny + 1` counts past the last cell leave room for the
-                    // square of a point in the last cell; they stay 0, as a
-                    // point is in no cell past the last.
-                    let mut counts = vec![0u32; cells + ny + 1];
-                    // The fast points are counted by square, one increment each
-                    // (`4 * first + 2 * dx + dy`), and the squares' counts folded
-                    // into the cells' below; but a grid with more squares than
-                    // the chunk has points, where the fold would cost more than
-                    // it saves, counts their four cells.
-                    let by_squares = 4 * cells <= chunk.len();
-                    let mut by_square = vec![0u32; if by_squares { 4 * cells } else { 0 }];
-                    let squares: Vec<u32> = chunk
-                        .iter()
-                        .map(|p| {
-                            let (xl, xh, yl, yh) = unpack(span(p));
-                            // Wrapping: an empty range (low > high) goes the slow way.
-                            let (dx, dy) = (xh.wrapping_sub(xl), yh.wrapping_sub(yl));
-                            let first = xl * ny + yl;
-                            // Below 2^30 - 1, so that no square packs to SLOW.
-                            if dx | dy <= 1 && first < (1 << 30) - 1 {
-                                if by_squares {
-                                    by_square[4 * first + 2 * dx + dy] += 1;
-                                } else {
-                                    let square = &mut counts[first..first + ny + 2];
-                                    square[0] += 1;
-                                    square[1] += dy as u32;
-                                    square[ny] += dx as u32;
-                                    square[ny + 1] += (dx & dy) as u32;
-                                }
-                                first as u32 | (dx as u32) << 30 | (dy as u32) << 31
-                            } else {
-                                for i in xl..=xh {
-                                    for count in &mut counts[i * ny + yl..=i * ny + yh] {
-                                        *count += 1;
-                                    }
-                                }
-                                SLOW
-                            }
-                        })
-                        .collect();
-                    for (first, n) in by_square.chunks_exact(4).enumerate() {
-                        let square = &mut counts[first..first + ny + 2];
-                        square[0] += n[0] + n[1] + n[2] + n[3];
-                        square[1] += n[1] + n[3];
-                        square[ny] += n[2] + n[3];
-                        square[ny + 1] += n[3];
-                    }
-                    // counts[c] becomes the start of cell c's run; the fill below
-                    // advances it to the end, i.e. the next cell's start.
-                    let mut total = 0u32;
-                    for count in counts.iter_mut() {
-                        let n = *count;
-                        *count = total;
-                        total += n;
-                    }
-                    (counts, squares, total)
-                })
+                .map(|chunk| grid.count_chunk(chunk))
                 .collect()
         })?;
         // Each chunk's runs, then one spare slot that takes the fast path's
@@ -295,42 +215,8 @@ impl<'a> BlockPlan<'a> {
                 .zip(regions)
                 .zip(xyz.par_chunks(chunk_len))
                 .enumerate()
-                .map(|(k, (((mut counts, squares, total), members), chunk))| {
-                    let starts = counts[..cells].to_vec();
-                    let spare = total as usize;
-                    let base = (k * chunk_len) as u32;
-                    for (offset, (&packed, p)) in squares.iter().zip(chunk).enumerate() {
-                        let point = base + offset as u32;
-                        if packed != SLOW {
-                            let first = (packed & ((1 << 30) - 1)) as usize;
-                            let (dx, dy) = ((packed >> 30 & 1) as usize, (packed >> 31) as usize);
-                            let square = &mut counts[first..first + ny + 2];
-                            // The slot of a cell in the square: its cursor if the
-                            // point is in it (`inside` is 1), else the spare slot,
-                            // by a mask rather than a branch that the ~15% of
-                            // points in one cell along an axis would mispredict.
-                            let slot = |cursor: u32, inside: usize| spare ^ ((cursor as usize ^ spare) & inside.wrapping_neg());
-                            let (a, b) = (square[0] as usize, slot(square[1], dy));
-                            let (c, d) = (slot(square[ny], dx), slot(square[ny + 1], dx & dy));
-                            members[a] = point;
-                            members[b] = point;
-                            members[c] = point;
-                            members[d] = point;
-                            square[0] += 1;
-                            square[1] += dy as u32;
-                            square[ny] += dx as u32;
-                            square[ny + 1] += (dx & dy) as u32;
-                        } else {
-                            let (xl, xh, yl, yh) = unpack(span(p));
-                            for i in xl..=xh {
-                                for cursor in &mut counts[i * ny + yl..=i * ny + yh] {
-                                    members[*cursor as usize] = point;
-                                    *cursor += 1;
-                                }
-                            }
-                        }
-                    }
-                    (starts, total)
+                .map(|(k, (((counts, squares, total), members), chunk))| {
+                    (grid.fill_chunk(counts, &squares, total, members, chunk, (k * chunk_len) as u32), total)
                 })
                 .collect()
         })?;
@@ -401,6 +287,158 @@ impl<'a> BlockPlan<'a> {
                 )
                 .collect::<Result<()>>()
         })?
+    }
+}
+
+/// The grid of a room's blocks and the cells (blocks) each point is in, with
+/// the two passes of the counting sort of one chunk's memberships.
+///
+/// A point in one or two cells along each axis (all but the few on a
+/// boundary of three or more blocks) takes a path without branches: it
+/// is counted once, by its square, and its fill updates the four cells
+/// of the 2 x 2 square from its first one, `first`, `first + 1` (y),
+/// `first + ny` (x) and `first + ny + 1`, adding 0 to the cursors of
+/// those it is not in. Its square is kept packed as
+/// `first | dx << 30 | dy << 31` (dx, dy: 1 if the point is in two cells
+/// along the axis); the other points are kept as `SLOW`, and their cells
+/// looked up again.
+struct CellGrid {
+    x_cells: AxisCells,
+    y_cells: AxisCells,
+    ny: usize,
+    cells: usize,
+}
+
+impl CellGrid {
+    /// A point kept for the slow path of the fill (see the type's comment).
+    const SLOW: u32 = u32::MAX;
+
+    fn new(options: &BlockOptions, maxima: [f64; 3]) -> Result<Self> {
+        let (block_size, stride) = (options.block_size, options.stride);
+        let nx = blocks_per_axis(maxima[0], block_size, stride);
+        let ny = blocks_per_axis(maxima[1], block_size, stride);
+        let cells = nx.checked_mul(ny).filter(|&c| c <= 1 << 32).ok_or_else(|| {
+            Error::invalid(format!(
+                "a {nx} x {ny} grid of blocks is too large; is the room in metres and shifted to the origin?"
+            ))
+        })?;
+        if nx > usize::from(u16::MAX) || ny > usize::from(u16::MAX) {
+            return Err(Error::invalid(format!(
+                "a {nx} x {ny} grid of blocks is too large (at most 65535 per axis); is the room in metres?"
+            )));
+        }
+        let x_cells = AxisCells::new(nx, block_size, stride, maxima[0]);
+        let y_cells = AxisCells::new(ny, block_size, stride, maxima[1]);
+        Ok(CellGrid { x_cells, y_cells, ny, cells })
+    }
+
+    /// A point's cell ranges, packed by [`AxisCells::span`] (x low, y high).
+    #[inline]
+    fn span(&self, p: &[f32; 3]) -> u64 {
+        u64::from(self.x_cells.span(f64::from(p[0]))) | u64::from(self.y_cells.span(f64::from(p[1]))) << 32
+    }
+
+    /// The first pass over a chunk: the start of every cell's run in the
+    /// chunk's region, each point's square (or `SLOW`), and the total.
+    fn count_chunk(&self, chunk: &[[f32; 3]]) -> (Vec<u32>, Vec<u32>, u32) {
+        let (cells, ny) = (self.cells, self.ny);
+        // `ny + 1` counts past the last cell leave room for the
+        // square of a point in the last cell; they stay 0, as a
+        // point is in no cell past the last.
+        let mut counts = vec![0u32; cells + ny + 1];
+        // The fast points are counted by square, one increment each
+        // (`4 * first + 2 * dx + dy`), and the squares' counts folded
+        // into the cells' below; but a grid with more squares than
+        // the chunk has points, where the fold would cost more than
+        // it saves, counts their four cells.
+        let by_squares = 4 * cells <= chunk.len();
+        let mut by_square = vec![0u32; if by_squares { 4 * cells } else { 0 }];
+        let squares: Vec<u32> = chunk
+            .iter()
+            .map(|p| {
+                let (xl, xh, yl, yh) = unpack(self.span(p));
+                // Wrapping: an empty range (low > high) goes the slow way.
+                let (dx, dy) = (xh.wrapping_sub(xl), yh.wrapping_sub(yl));
+                let first = xl * ny + yl;
+                // Below 2^30 - 1, so that no square packs to `SLOW`.
+                if dx | dy <= 1 && first < (1 << 30) - 1 {
+                    if by_squares {
+                        by_square[4 * first + 2 * dx + dy] += 1;
+                    } else {
+                        let square = &mut counts[first..first + ny + 2];
+                        square[0] += 1;
+                        square[1] += dy as u32;
+                        square[ny] += dx as u32;
+                        square[ny + 1] += (dx & dy) as u32;
+                    }
+                    first as u32 | (dx as u32) << 30 | (dy as u32) << 31
+                } else {
+                    for i in xl..=xh {
+                        for count in &mut counts[i * ny + yl..=i * ny + yh] {
+                            *count += 1;
+                        }
+                    }
+                    Self::SLOW
+                }
+            })
+            .collect();
+        for (first, n) in by_square.chunks_exact(4).enumerate() {
+            let square = &mut counts[first..first + ny + 2];
+            square[0] += n[0] + n[1] + n[2] + n[3];
+            square[1] += n[1] + n[3];
+            square[ny] += n[2] + n[3];
+            square[ny + 1] += n[3];
+        }
+        // counts[c] becomes the start of cell c's run; the fill below
+        // advances it to the end, i.e. the next cell's start.
+        let mut total = 0u32;
+        for count in counts.iter_mut() {
+            let n = *count;
+            *count = total;
+            total += n;
+        }
+        (counts, squares, total)
+    }
+
+    /// The second pass: writes the chunk's points (indices from `base`) into
+    /// its region `members` (its runs, then the spare slot at `total`);
+    /// returns the start of every cell's run.
+    fn fill_chunk(&self, mut counts: Vec<u32>, squares: &[u32], total: u32, members: &mut [u32], chunk: &[[f32; 3]], base: u32) -> Vec<u32> {
+        let (cells, ny) = (self.cells, self.ny);
+        let starts = counts[..cells].to_vec();
+        let spare = total as usize;
+        for (offset, (&packed, p)) in squares.iter().zip(chunk).enumerate() {
+            let point = base + offset as u32;
+            if packed != Self::SLOW {
+                let first = (packed & ((1 << 30) - 1)) as usize;
+                let (dx, dy) = ((packed >> 30 & 1) as usize, (packed >> 31) as usize);
+                let square = &mut counts[first..first + ny + 2];
+                // The slot of a cell in the square: its cursor if the
+                // point is in it (`inside` is 1), else the spare slot,
+                // by a mask rather than a branch that the ~15% of
+                // points in one cell along an axis would mispredict.
+                let slot = |cursor: u32, inside: usize| spare ^ ((cursor as usize ^ spare) & inside.wrapping_neg());
+                let (a, b) = (square[0] as usize, slot(square[1], dy));
+                let (c, d) = (slot(square[ny], dx), slot(square[ny + 1], dx & dy));
+                members[a] = point;
+                members[b] = point;
+                members[c] = point;
+                members[d] = point;
+                square[0] += 1;
+                square[1] += dy as u32;
+                square[ny] += dx as u32;
+                square[ny + 1] += (dx & dy) as u32;
+            } else {
+                let (xl, xh, yl, yh) = unpack(self.span(p));
+                for i in xl..=xh {
+                    for cursor in &mut counts[i * ny + yl..=i * ny + yh] {
+                        members[*cursor as usize] = point;
+                        *cursor += 1;
+                    }
+                }
+            }
+        }
+        starts
     }
 }
 
