@@ -246,7 +246,9 @@ class PreparedBlocks:
     """The blocks of a prepared folder, indexed by manifest row; shards are
     memory-mapped on first use, so a training loader touches only what it reads.
 
-    ``blocks[i]`` is ``(features float32 (num_point, 9), labels uint8 (num_point,))``.
+    ``blocks[i]`` is ``(features float32 (num_point, 9), labels uint8 (num_point,))``,
+    copies of the block's rows: writable, so ``torch.utils.data.DataLoader`` and
+    in-place augmentation take them as they are, while the shard stays read-only.
     """
 
     def __init__(self, out: str | os.PathLike[str], manifest: pl.DataFrame | None = None) -> None:
@@ -267,4 +269,4 @@ class PreparedBlocks:
     def __getitem__(self, i: int) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8]]:
         blocks = self.shard(self._shard[i])
         row = int(self._row[i])
-        return np.asarray(blocks.features[row]), np.asarray(blocks.labels[row])
+        return np.array(blocks.features[row]), np.array(blocks.labels[row])

@@ -84,6 +84,16 @@ def test_shards_equal_room_blocks_and_the_manifest_indexes_them(raw_root: Path, 
     blocks = PreparedBlocks(tmp_path)
     features, labels = blocks[len(blocks) - 1]
     assert features.shape == (1024, 9) and labels.shape == (1024,)
+    last = read_shard(sorted(tmp_path.glob("Area_*/*.blocks"))[-1])
+    np.testing.assert_array_equal(features, last.features[-1])
+    np.testing.assert_array_equal(labels, last.labels[-1])
+    # Items are writable copies: a DataLoader takes them without a warning (the
+    # suite turns warnings into errors), and changing one leaves the shard as it was.
+    torch = pytest.importorskip("torch")
+    batch_features, batch_labels = next(iter(torch.utils.data.DataLoader(blocks, batch_size=3)))
+    assert tuple(batch_features.shape) == (3, 1024, 9) and batch_labels.dtype == torch.uint8
+    features += 1
+    np.testing.assert_array_equal(blocks[len(blocks) - 1][0], last.features[-1])
     assert (tmp_path / "report.tsv").read_text().startswith("area\troom\tfile\tline\taction\ttext\tdetail")
 
 
