@@ -36,9 +36,17 @@ def register(datasets: Any) -> None:
     p.add_argument("--stride", type=float, default=1.0, help="grid step in metres (default 1.0; PointNet's release used 0.5)")
     p.add_argument("--num-point", type=int, default=4096, help="points per block (default 4096)")
     p.add_argument("--min-points", type=int, default=100, help="drop blocks with fewer points (default 100)")
-    p.add_argument("--sampling", choices=["no-replacement", "pointnet"], default="no-replacement")
-    p.add_argument("--features", choices=["pointnet", "centered"], default="pointnet")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--sampling", choices=["no-replacement", "pointnet"], default="no-replacement",
+        help="no-replacement (default): distinct points, all plus evenly spread copies when too few; "
+        "pointnet: PointNet's, with replacement when a block has more than --num-point",
+    )  # fmt: skip
+    p.add_argument(
+        "--features", choices=["pointnet", "centered"], default="pointnet",
+        help="pointnet (default): PointNet's 9 channels, x, y centred on the sampled minimum + block/2; "
+        "centered: the same, x, y centred on the block's centre",
+    )  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="seed of every block's sampling (default 0)")
     p.add_argument("--areas", type=_areas, default=None, help="only these areas, e.g. 1,2,5")
     p.add_argument("--on-bad-line", choices=["error", "skip"], default="error",
                    help="lines no repair makes valid: fail the room (default) or skip them")  # fmt: skip
