@@ -50,6 +50,7 @@ pub struct Args {
     sampling: SamplingArg,
     #[arg(long, value_enum, default_value = "pointnet")]
     features: FeaturesArg,
+    /// Seed of every block's sampling (each block draws from its own stream)
     #[arg(long, default_value_t = 0)]
     seed: u64,
     #[command(flatten)]
