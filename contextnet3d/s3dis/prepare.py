@@ -55,12 +55,14 @@ class Preparation:
             counts, report).
         failures: (``"Area_N/room"``, error) for rooms that failed.
         manifest: one row per block (empty for ``collect``).
+        kind: ``"split"`` or ``"collect"``, the job that ran.
     """
 
     out: Path
     rooms: list[dict[str, Any]] = field(default_factory=list)
     failures: list[tuple[str, Exception]] = field(default_factory=list)
     manifest: pl.DataFrame = field(default_factory=lambda: pl.DataFrame(schema=MANIFEST_SCHEMA))
+    kind: str = "split"
 
     @property
     def report(self) -> list[ReportEntry]:
@@ -72,8 +74,10 @@ class Preparation:
         text = (
             f"{len(self.rooms)} rooms ({outcomes.count('written')} written, "
             f"{outcomes.count('skipped')} already done, {outcomes.count('redone')} redone), "
-            f"{sum(room['points'] for room in self.rooms)} points, {self.manifest.height} blocks"
+            f"{sum(room['points'] for room in self.rooms)} points"
         )
+        if self.kind == "split":  # a collect makes no blocks
+            text += f", {self.manifest.height} blocks"
         if report:
             repaired = sum(entry.action == "repaired" for entry in report)
             text += f"; {repaired} lines repaired, {len(report) - repaired} skipped (see {self.out / REPORT})"
@@ -120,13 +124,13 @@ def _run(
     areas: Sequence[int] | None,
     progress: bool,
     work: Callable[[tuple[str, str, str, bool], str], dict[str, Any]],
-    description: str,
+    kind: str,
 ) -> Preparation:
     out_path = Path(out)
     out_path.mkdir(parents=True, exist_ok=True)
     sources = _native.find_rooms(os.fspath(raw), areas=list(areas or []))
-    result = Preparation(out=out_path)
-    bar = tqdm(sources, unit="room", desc=description, disable=not progress)
+    result = Preparation(out=out_path, kind=kind)
+    bar = tqdm(sources, unit="room", desc=kind, disable=not progress)
     for source in bar:
         bar.set_postfix_str(f"{source[0]}/{source[1]}")
         try:

@@ -98,7 +98,10 @@ def test_shards_equal_room_blocks_and_the_manifest_indexes_them(raw_root: Path, 
 
 
 def test_collected_rooms_round_trip_and_split_like_raw_rooms(raw_root: Path, tmp_path: Path) -> None:
-    collect(raw_root, tmp_path / "rooms", progress=False)
+    collected = collect(raw_root, tmp_path / "rooms", progress=False)
+    # A collect makes no blocks, and its summary says none (as the Rust CLI's).
+    assert collected.kind == "collect" and "blocks" not in collected.summary()
+    assert collected.summary().startswith("2 rooms (2 written, 0 already done, 0 redone), 429431 points")
     for room_dir in sorted(raw_root.glob("Area_*/*")):
         cached = read_room_file(tmp_path / "rooms" / room_dir.parent.name / f"{room_dir.name}.room")
         direct = load_room(room_dir)
@@ -108,6 +111,7 @@ def test_collected_rooms_round_trip_and_split_like_raw_rooms(raw_root: Path, tmp
     from_rooms = prepare(tmp_path / "rooms", tmp_path / "a", progress=False, **PARAMS)
     from_raw = prepare(raw_root, tmp_path / "b", progress=False, **PARAMS)
     assert from_rooms.manifest.equals(from_raw.manifest)
+    assert from_raw.summary().endswith(f"points, {from_raw.manifest.height} blocks")
     for shard in from_raw.manifest["shard"].unique():
         np.testing.assert_array_equal(read_shard(tmp_path / "a" / shard).features, read_shard(tmp_path / "b" / shard).features)
 
