@@ -36,17 +36,40 @@ def test_meshes_become_xyz_normal_files_on_the_surface(tmp_path):
     assert on_face[np.arange(500), axis].all()
 
 
-def test_a_rerun_keeps_finished_files_and_the_meshes_untouched(tmp_path):
+def test_a_rerun_keeps_finished_files_and_the_meshes_untouched(tmp_path, capsys):
     mesh = tmp_path / "meshes" / "box_0001.off"
     write_cube(mesh)
     before = mesh.read_bytes()
     out = tmp_path / "out"
     mesh_to_points.main([str(tmp_path / "meshes"), str(out), "--points", "50"])
-    first = (out / "box_0001.txt").stat().st_mtime_ns
+    assert "1 meshes written, 0 already done, 0 failed" in capsys.readouterr().out
+    first = (out / "box" / "box_0001.txt").stat().st_mtime_ns
     mesh_to_points.main([str(tmp_path / "meshes"), str(out), "--points", "50"])
-    assert (out / "box_0001.txt").stat().st_mtime_ns == first
+    assert "0 meshes written, 1 already done, 0 failed" in capsys.readouterr().out
+    assert (out / "box" / "box_0001.txt").stat().st_mtime_ns == first
     assert mesh.read_bytes() == before
-    assert not list(out.glob("*.partial"))
+    assert not list(out.rglob("*.partial"))
+
+
+def test_modelnet40s_tree_becomes_the_resampled_layout_with_its_split_lists(tmp_path):
+    # ModelNet40's own tree: <class>/{train,test}/<class>_NNNN.off; class names may
+    # hold underscores (night_stand).
+    for rel in ["chair/train/chair_0001.off", "chair/test/chair_0890.off", "night_stand/train/night_stand_0003.off"]:
+        write_cube(tmp_path / "ModelNet40" / rel)
+    out = tmp_path / "out"
+    assert mesh_to_points.main([str(tmp_path / "ModelNet40"), str(out), "--points", "20"]) == 0
+    files = sorted(str(p.relative_to(out)) for p in out.rglob("*.txt") if p.parent != out)
+    assert files == ["chair/chair_0001.txt", "chair/chair_0890.txt", "night_stand/night_stand_0003.txt"]
+    assert (out / "modelnet40_train.txt").read_text() == "chair_0001\nnight_stand_0003\n"
+    assert (out / "modelnet40_test.txt").read_text() == "chair_0890\n"
+
+
+def test_two_meshes_for_one_output_file_are_refused(tmp_path, capsys):
+    write_cube(tmp_path / "meshes" / "a" / "box_0001.off")
+    write_cube(tmp_path / "meshes" / "b" / "box_0001.off")
+    assert mesh_to_points.main([str(tmp_path / "meshes"), str(tmp_path / "out")]) == 2
+    assert "would both become" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
 
 
 def test_an_empty_folder_is_an_error(tmp_path):
