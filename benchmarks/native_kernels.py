@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+# Run from a checkout: its package (and built extension) first, then the helpers.
+sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]
 
 import contextnet3d as c3  # noqa: E402
 from _timing import best_time, machine  # noqa: E402
