@@ -120,6 +120,11 @@ def test_zero_blocks_and_bad_arguments() -> None:
     broken = Room(area="A", name="r", xyz=room.xyz, offset=room.offset, rgb=room.rgb, label=room.label[:5])
     with pytest.raises(ValueError, match=r"label must have shape \(2000,\)"):
         random_blocks(broken, 1)
+    xyz = room.xyz.copy()
+    xyz[5, 2] = np.inf
+    holed = Room(area="A", name="r", xyz=xyz, offset=room.offset, rgb=room.rgb, label=room.label)
+    with pytest.raises(ValueError, match=r"non-finite value \(inf\) at index \[5, 2\]; drop or repair"):
+        random_blocks(holed, 1)
     nowhere = Room(area="A", name="r", xyz=np.zeros((0, 3), np.float32), offset=np.zeros(3),
                    rgb=np.zeros((0, 3), np.uint8), label=np.zeros(0, np.uint8))  # fmt: skip
     with pytest.raises(ValueError, match="without points"):

@@ -107,3 +107,8 @@ def test_bad_arguments_are_refused() -> None:
     broken = Room(area="A", name="r", xyz=room.xyz, offset=room.offset, rgb=room.rgb[:10], label=room.label)
     with pytest.raises(ValueError, match=r"rgb must have shape \(1000, 3\)"):
         room_blocks(broken)
+    xyz = room.xyz.copy()
+    xyz[700, 1] = np.nan
+    holed = Room(area="A", name="r", xyz=xyz, offset=room.offset, rgb=room.rgb, label=room.label)
+    with pytest.raises(ValueError, match=r"non-finite value \(NaN\) at index \[700, 1\]; drop or repair"):
+        room_blocks(holed)

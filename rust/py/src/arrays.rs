@@ -66,6 +66,19 @@ pub fn points<'py>(
     name: &str,
     allowed_ndim: &[usize],
 ) -> PyResult<PyReadonlyArrayDyn<'py, f32>> {
+    let array = point_array(value, name, allowed_ndim)?;
+    check_finite(array.as_slice()?, name, array.shape())?;
+    Ok(array)
+}
+
+/// [`points`] without the finiteness check, for kernels that make it
+/// themselves in a pass they need anyway (the S3DIS block split takes the
+/// room's maxima in the same pass).
+pub fn point_array<'py>(
+    value: &Bound<'py, PyAny>,
+    name: &str,
+    allowed_ndim: &[usize],
+) -> PyResult<PyReadonlyArrayDyn<'py, f32>> {
     let array = contiguous::<f32>(value, name, FLOAT, "float32")?;
     let shape = array.shape();
     if !allowed_ndim.contains(&shape.len()) || shape.last() != Some(&3) {
@@ -83,7 +96,6 @@ pub fn points<'py>(
             shape_text(shape)
         )));
     }
-    check_finite(array.as_slice()?, name, shape)?;
     Ok(array)
 }
 

@@ -83,7 +83,7 @@ fn block_options(
 type RoomViews<'a> = (Cow<'a, [[f32; 3]]>, &'a [[u8; 3]], &'a [u8]);
 
 /// The arrays of a room as the Rust core takes them, checked: xyz float32
-/// (N, 3) and finite, rgb uint8 (N, 3), label uint8 (N,).
+/// (N, 3), rgb uint8 (N, 3), label uint8 (N,).
 struct RoomArrays<'py> {
     xyz: PyReadonlyArrayDyn<'py, f32>,
     rgb: PyReadonlyArrayDyn<'py, u8>,
@@ -92,7 +92,8 @@ struct RoomArrays<'py> {
 
 impl<'py> RoomArrays<'py> {
     fn new(xyz: &Bound<'py, PyAny>, rgb: &Bound<'py, PyAny>, label: &Bound<'py, PyAny>) -> PyResult<Self> {
-        let xyz = arrays::points(xyz, "xyz", &[2])?;
+        // Finiteness is the core's to check: it takes the maxima in the same pass.
+        let xyz = arrays::point_array(xyz, "xyz", &[2])?;
         let rgb = arrays::contiguous::<u8>(rgb, "rgb", arrays::INTEGER, "uint8")?;
         let label = arrays::contiguous::<u8>(label, "label", arrays::INTEGER, "uint8")?;
         let n = xyz.shape()[0];

@@ -122,7 +122,12 @@ pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Re
             .collect()
     })?;
     if let Some(bad) = scanned.iter().find_map(|&(bad, _)| bad) {
-        return Err(Error::invalid(format!("xyz[{bad}] = {:?} is not finite", xyz[bad])));
+        // Worded as the extension words its own input checks.
+        let axis = xyz[bad].iter().position(|v| !v.is_finite()).unwrap_or(0);
+        return Err(Error::invalid(format!(
+            "xyz holds a non-finite value ({}) at index [{bad}, {axis}]; drop or repair such points first",
+            xyz[bad][axis]
+        )));
     }
     let mut maxima = [f64::NEG_INFINITY; 3];
     for (_, chunk_maxima) in &scanned {
