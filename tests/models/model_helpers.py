@@ -10,7 +10,7 @@ from types import ModuleType
 import torch
 from torch import Tensor, nn
 
-from contextnet3d.models import ContextNet3D, PointNetPartSeg
+from contextnet3d.models import ContextNet3D, PointNetPartSeg, build_model
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -56,3 +56,11 @@ def randomize_batch_norm(model: nn.Module, seed: int = 0) -> None:
                 m.running_var.copy_(torch.rand(m.num_features, generator=g) + 0.5)
                 m.weight.copy_(torch.rand(m.num_features, generator=g) + 0.5)
                 m.bias.copy_(torch.rand(m.num_features, generator=g) * 0.2 - 0.1)
+
+
+def eval_model(name: str, num_classes: int = 5, seed: int = 0) -> nn.Module:
+    """``build_model(name)`` seeded, with random BatchNorm statistics, in eval mode."""
+    torch.manual_seed(seed)
+    model = build_model(name, num_classes=num_classes)
+    randomize_batch_norm(model, seed)
+    return model.eval()

@@ -10,9 +10,8 @@ import copy
 import torch
 
 from contextnet3d.layers import TreeLinear
-from contextnet3d.models import build_model
 
-from .model_helpers import inputs, randomize_batch_norm
+from .model_helpers import eval_model, inputs, randomize_batch_norm
 
 
 def fresh(model: torch.nn.Module, x: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -26,10 +25,8 @@ def cached(model: torch.nn.Module, x: dict[str, torch.Tensor]) -> torch.Tensor:
 
 
 def tiny(seed: int = 0) -> tuple[torch.nn.Module, dict[str, torch.Tensor]]:
-    torch.manual_seed(seed)
-    model = build_model("tiny_semseg", num_classes=5)
-    randomize_batch_norm(model, seed)
-    return model.eval(), inputs(model)
+    model = eval_model("tiny_semseg", seed=seed)
+    return model, inputs(model)
 
 
 def test_folded_weights_are_kept_between_calls_without_gradients() -> None:
@@ -44,9 +41,7 @@ def test_folded_weights_are_kept_between_calls_without_gradients() -> None:
 
 def test_kept_weights_give_the_same_output_as_folding_afresh() -> None:
     for name in ["tiny_cls", "tiny_partseg", "tiny_semseg", "pointnet_partseg"]:
-        torch.manual_seed(0)
-        model = build_model(name, num_classes=5).eval()
-        randomize_batch_norm(model)
+        model = eval_model(name)
         x = inputs(model)
         cached(model, x)
         torch.testing.assert_close(cached(model, x), fresh(model, x), rtol=0, atol=0)

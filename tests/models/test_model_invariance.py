@@ -7,9 +7,8 @@ import pytest
 import torch
 
 from contextnet3d import kd_order
-from contextnet3d.models import build_model
 
-from .model_helpers import randomize_batch_norm
+from .model_helpers import eval_model
 
 
 def _kd_sorted(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -35,10 +34,7 @@ def _tree_automorphism(n: int, seed: int) -> torch.Tensor:
 
 @pytest.mark.parametrize("name", ["tiny_cls", "tiny_semseg", "tiny_partseg"])
 def test_output_independent_of_input_order_after_kd_order(name: str) -> None:
-    torch.manual_seed(0)
-    model = build_model(name, num_classes=5)
-    randomize_batch_norm(model)
-    model.eval()
+    model = eval_model(name)
     cfg = model.config
     n = 2 * cfg.min_points
     points = torch.randn(2, n, cfg.in_channels)
@@ -63,10 +59,7 @@ def test_output_independent_of_input_order_after_kd_order(name: str) -> None:
 def test_invariant_to_every_tree_automorphism(name: str) -> None:
     """Max-pools are symmetric, the non-local response is permutation-equivariant over
     regions: permuting children inside nodes changes nothing but the point order."""
-    torch.manual_seed(0)
-    model = build_model(name, num_classes=5)
-    randomize_batch_norm(model)
-    model.eval()
+    model = eval_model(name)
     cfg = model.config
     n = 2 * cfg.min_points
     points = torch.randn(1, n, cfg.in_channels)
