@@ -33,6 +33,16 @@ def _content_lines(path: Path) -> list[tuple[int, str]]:
     return lines
 
 
+def _is_vertex(line: str) -> bool:
+    """Whether a line starts with 3 numbers, as a vertex line must."""
+    fields = line.split()[:3]
+    try:
+        [float(f) for f in fields]
+    except ValueError:
+        return False
+    return len(fields) == 3
+
+
 def read_off(path: str | Path) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """Reads an OFF mesh.
 
@@ -75,8 +85,8 @@ def read_off(path: str | Path) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.
             [line.split()[:3] for _, line in body[:n_vertices]], dtype=np.float64
         ).reshape(n_vertices, 3)
     except ValueError:
-        bad = next(n for n, line in body[:n_vertices] if len(line.split()) < 3)
-        raise OffFormatError(f"{path}, line {bad}: a vertex needs 3 coordinates") from None
+        bad, text = next((n, line) for n, line in body[:n_vertices] if not _is_vertex(line))
+        raise OffFormatError(f"{path}, line {bad}: a vertex needs 3 coordinates (numbers), got {text!r}") from None
     triangles: list[tuple[int, int, int]] = []
     for number, line in body[n_vertices : n_vertices + n_faces]:
         fields = line.split()

@@ -46,6 +46,7 @@ def test_a_real_modelnet40_mesh(shared_data):
         ("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", r"line 6: face names vertex 7, but the mesh has 3"),
         ("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n2 0 1\n", r"line 6: a face needs k >= 3"),
         ("OFF\n3 1 0\n0 0\n1 0 0\n0 1 0\n3 0 1 2\n", r"line 3: a vertex needs 3 coordinates"),
+        ("OFF\n3 1 0\n0 0 0\n1 x 0\n0 1 0\n3 0 1 2\n", r"line 4: a vertex needs 3 coordinates \(numbers\), got '1 x 0'"),
     ],
 )
 def test_faults_name_the_line(tmp_path, text, message):
