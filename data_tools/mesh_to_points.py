@@ -18,18 +18,16 @@ meshes are only read.
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import sys
 import zlib
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 import contextnet3d as c3
-from contextnet3d.io import read_off
+from contextnet3d.io import read_off, write_atomically
 
 #: ``<class>_NNNN``: the class is the id without its trailing number.
 _ID = re.compile(r"^(?P<cls>.+)_(?P<number>\d+)$")
@@ -46,20 +44,13 @@ def shape_class(mesh: Path) -> str:
     return folders[-1] if folders else mesh.stem
 
 
-def write_atomically(target: Path, write: Callable[[Path], object]) -> None:
-    """``write(temporary)``, then the temporary file renamed to ``target``."""
-    target.parent.mkdir(parents=True, exist_ok=True)
-    partial = target.with_name(target.name + ".partial")
-    write(partial)
-    os.replace(partial, target)
-
-
 def convert(mesh: Path, target: Path, points: int, seed: int) -> None:
     vertices, faces = read_off(mesh)
     # A per-file seed derived from its name: the same file gets the same
     # points whatever else is in the folder or the order of processing.
     file_seed = (seed << 32) ^ zlib.crc32(mesh.name.encode())
     xyz, normals, _ = c3.sample_surface(vertices, faces, points, seed=file_seed)
+    target.parent.mkdir(parents=True, exist_ok=True)
     write_atomically(target, lambda path: np.savetxt(path, np.hstack([xyz, normals]), fmt="%.6f", delimiter=","))
 
 

@@ -7,7 +7,6 @@ tensor (B, N / s, C) of per-node features becomes the features of the parent nod
 
 from __future__ import annotations
 
-import torch
 from torch import Tensor
 
 

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from contextnet3d.io import write_atomically
 from contextnet3d.s3dis.prepare import PreparedBlocks
 
 BLOCKS_PER_FILE = 1000
@@ -59,16 +60,19 @@ def export_hdf5(
         stop = min(start + blocks_per_file, len(blocks))
         items = [blocks[i] for i in range(start, stop)]
         path = out / f"ply_data_all_{k}.h5"
-        temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        with h5py.File(temporary, "w") as f:
-            f.create_dataset("data", data=np.stack([x for x, _ in items]).astype(np.float32), compression="gzip", compression_opts=1)
-            f.create_dataset("label", data=np.stack([y for _, y in items]).astype(np.uint8), compression="gzip", compression_opts=1)
-        os.replace(temporary, path)
+        # The items are float32 and uint8 already: stacking is the only copy.
+        data, label = np.stack([x for x, _ in items]), np.stack([y for _, y in items])
+
+        def write_h5(temporary: Path, data: np.ndarray = data, label: np.ndarray = label) -> None:
+            with h5py.File(temporary, "w") as f:
+                f.create_dataset("data", data=data, compression="gzip", compression_opts=1)
+                f.create_dataset("label", data=label, compression="gzip", compression_opts=1)
+
+        write_atomically(path, write_h5)
         paths.append(path)
     for name, lines in (("room_filelist.txt", rooms), ("all_files.txt", [p.name for p in paths])):
-        temporary = out / f".{name}.tmp-{os.getpid()}"
-        temporary.write_text("".join(f"{line}\n" for line in lines))
-        os.replace(temporary, out / name)
+        text = "".join(f"{line}\n" for line in lines)
+        write_atomically(out / name, lambda temporary: temporary.write_text(text))
     return paths
 
 

@@ -16,6 +16,7 @@ import polars as pl
 from tqdm.auto import tqdm
 
 from contextnet3d import DataFormatError, _native
+from contextnet3d.io import write_atomically
 from contextnet3d.s3dis.blocks import Blocks, Features, Sampling
 from contextnet3d.s3dis.room import ReportEntry, Room
 from contextnet3d.s3dis.store import read_container
@@ -84,19 +85,10 @@ class Preparation:
         return text
 
 
-def _write_atomically(path: Path, write: Callable[[Path], None]) -> None:
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        write(temporary)
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
-
-
 def _write_report(out: Path, rooms: list[dict[str, Any]]) -> None:
     rows = [(room["area"], room["name"], *entry) for room in rooms for entry in room["report"]]
     frame = pl.DataFrame(rows, schema=REPORT_SCHEMA, orient="row")
-    _write_atomically(out / REPORT, lambda p: frame.write_csv(p, separator="\t"))
+    write_atomically(out / REPORT, lambda p: frame.write_csv(p, separator="\t"))
 
 
 def _manifest(rooms: list[dict[str, Any]]) -> pl.DataFrame:
@@ -197,7 +189,7 @@ def prepare(
 
     result = _run(raw, out, areas, progress, work, "split")
     result.manifest = _manifest(result.rooms)
-    _write_atomically(result.out / MANIFEST, lambda p: result.manifest.write_parquet(p))
+    write_atomically(result.out / MANIFEST, lambda p: result.manifest.write_parquet(p))
     if raise_on_failure:
         _raise_failures(result)
     return result

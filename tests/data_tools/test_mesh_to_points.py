@@ -48,7 +48,8 @@ def test_a_rerun_keeps_finished_files_and_the_meshes_untouched(tmp_path, capsys)
     assert "0 meshes written, 1 already done, 0 failed" in capsys.readouterr().out
     assert (out / "box" / "box_0001.txt").stat().st_mtime_ns == first
     assert mesh.read_bytes() == before
-    assert not list(out.rglob("*.partial"))
+    # Nothing but the finished file: no temporary left behind.
+    assert sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()) == ["box/box_0001.txt"]
 
 
 def test_modelnet40s_tree_becomes_the_resampled_layout_with_its_split_lists(tmp_path):

@@ -50,7 +50,7 @@ def paper_cls_by_hand(num_classes: int = 40) -> int:
         total += c * hidden + hidden + hidden * c + c  # eq. 2 gate (SE)
         total += c * (c // 2) + c // 2  # theta = phi: C -> C/2 (64, 128, 256)
         total += c * c + 2 * c  # H: C -> C (128, 256, 512)
-        c_point, c_parts = c, 3 * c  # point feature, g(Y), z
+        c_parts = 3 * c  # the next level reads the point feature, g(Y) and z, C each
     c = c_parts
     for w in (1024, 512, 256, 256, 256):  # aggregation (1024)-(512)-(256), FC 256, FC 256
         total += c * w + 2 * w
