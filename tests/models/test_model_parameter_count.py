@@ -42,7 +42,7 @@ def test_tree_linear_is_one_linear_over_the_concatenation() -> None:
 
 def paper_cls_by_hand(num_classes: int = 40) -> int:
     total = 0
-    c_point, c_parts = 3, 3
+    c_parts = 3  # level 1 reads xyz
     for c in (128, 256, 512):
         widths = (64, 64, c, c)
         total += dense_level(c_parts, widths)
