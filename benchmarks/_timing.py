@@ -6,13 +6,16 @@ import os
 import platform
 import subprocess
 import time
+from pathlib import Path
 from typing import Callable
 
 
-def best_time(fn: Callable[[], object], *, repeat: int = 7, min_seconds: float = 0.2) -> float:
+def best_time(fn: Callable[[], object], *, repeat: int = 7, min_seconds: float = 0.2, warm_up: bool = True) -> float:
     """Best wall time of one call of `fn` over `repeat` rounds; each round loops
-    until `min_seconds` has passed so short calls are timed in bulk."""
-    fn()  # warm-up: allocations, page faults, lazy pool start
+    until `min_seconds` has passed so short calls are timed in bulk (0: one call
+    a round, for calls of seconds)."""
+    if warm_up:
+        fn()  # allocations, page faults, lazy pool start
     best = float("inf")
     for _ in range(repeat):
         calls, start = 0, time.perf_counter()
@@ -36,4 +39,13 @@ def machine() -> str:
                 model = line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return f"{model}, {os.cpu_count()} logical cores, Python {platform.python_version()}, load {os.getloadavg()[0]:.1f}"
+    memory = ""
+    try:
+        kib = int(Path("/proc/meminfo").read_text().split()[1])
+        memory = f", {kib / 2**20:.0f} GiB RAM"
+    except (OSError, ValueError, IndexError):
+        pass
+    return (
+        f"{model}, {os.cpu_count()} logical cores{memory}, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}, load {os.getloadavg()[0]:.1f}"
+    )

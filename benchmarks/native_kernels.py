@@ -52,10 +52,6 @@ def bench_kd_order(repeat: int) -> None:
     print(f"one thread, 16x4096: {single * 1e3 / 16:.4f} ms per cloud ({threads} threads above)")
 
 
-def numpy_resample(n: int, num_point: int, rng: np.random.Generator) -> np.ndarray:
-    return rng.choice(n, num_point, replace=False)
-
-
 def numpy_sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator):
     a, b, c = (vertices[faces[:, k]] for k in range(3))
     cross = np.cross(b - a, c - a)

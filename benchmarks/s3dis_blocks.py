@@ -18,7 +18,8 @@ import numpy as np
 
 # Run from a checkout: its package (and built extension) first, then the helpers.
 sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]
-from s3dis_common import best_of, machine  # noqa: E402
+from _timing import machine  # noqa: E402
+from s3dis_common import best_of  # noqa: E402
 
 import contextnet3d  # noqa: E402
 from contextnet3d.s3dis import Room, random_blocks, room_blocks  # noqa: E402
@@ -99,14 +100,14 @@ def pointnet_scan_split(room: Room, block_size: float, stride: float, num_point:
     return np.stack(features), counts
 
 
-def numpy_crops(room: Room, origins: np.ndarray, block_size: float, num_point: int) -> list[np.ndarray]:
+def numpy_crops(room: Room, origins: np.ndarray, block_size: float, num_point: int) -> tuple[list[np.ndarray], list[int]]:
     """Random crops as PointNet++-style S3DIS loaders cut them: a mask over
     every point for each crop (at the given origins), then sampling and the
-    9 channels as for the grid."""
+    9 channels as for the grid. Returns the features and each crop's count."""
     rng = np.random.default_rng(0)
     points = room.xyz.astype(np.float64)
     maxima = points.max(axis=0)
-    out = []
+    out, counts = [], []
     for x0, y0 in origins:
         inside = (
             (points[:, 0] >= x0) & (points[:, 0] <= x0 + block_size)
@@ -115,13 +116,14 @@ def numpy_crops(room: Room, origins: np.ndarray, block_size: float, num_point: i
         members = np.flatnonzero(inside)
         pick = members[rng.choice(len(members), num_point, replace=len(members) < num_point)]
         out.append(features_of(points, room.rgb, pick, maxima, block_size))
-    return out
+        counts.append(len(members))
+    return out, counts
 
 
 def compare_crops(room: Room, count: int, num_point: int, label: str) -> None:
     ours = random_blocks(room, count, num_point=num_point, seed=1)
-    crops = numpy_crops(room, ours.origins, 1.0, num_point)
-    assert [len(c) for c in crops] == [num_point] * count
+    _, counts = numpy_crops(room, ours.origins, 1.0, num_point)
+    assert counts == list(ours.counts), "random_blocks and the numpy mask disagree on the crops' points"
     t_ours = best_of(5, lambda: random_blocks(room, count, num_point=num_point, seed=1))
     t_numpy = best_of(3, lambda: numpy_crops(room, ours.origins, 1.0, num_point))
     print(f"\n{label}: {len(room):,} points, {count} random 1 m crops")

@@ -1,52 +1,26 @@
-"""Shared pieces of the S3DIS benchmarks: the machine line and synthetic
-rooms written in S3DIS's text layout."""
+"""Shared pieces of the S3DIS benchmarks: single-run timing and synthetic
+rooms written in S3DIS's text layout (one annotation file per class)."""
 
 from __future__ import annotations
 
-import os
-import platform
-import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from _timing import best_time
 
-
-def machine() -> str:
-    cpu = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    memory = ""
-    try:
-        kib = int(Path("/proc/meminfo").read_text().split()[1])
-        memory = f", {kib / 2**20:.0f} GiB RAM"
-    except (OSError, ValueError, IndexError):
-        pass
-    return f"{cpu}, {os.cpu_count()} cores{memory}, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+from contextnet3d.s3dis import CLASSES
 
 
 def best_of(repeats: int, work: Callable[[], object]) -> float:
-    """The fastest of `repeats` runs, in seconds (the least disturbed by the
-    other users of a shared machine)."""
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        work()
-        best = min(best, time.perf_counter() - start)
-    return best
-
-
-CLASSES = ["ceiling", "floor", "wall", "beam", "column", "window", "door", "table", "chair", "bookcase", "board", "clutter"]
+    """The fastest of `repeats` single runs, in seconds (the least disturbed by
+    the other users of a shared machine); for calls long enough to time alone."""
+    return best_time(work, repeat=repeats, min_seconds=0.0, warm_up=False)
 
 
 def write_synthetic_room(room_dir: Path, points: int, *, size: tuple[float, float, float] = (12.0, 9.0, 3.0), seed: int = 0) -> int:
     """A room of `points` points in S3DIS's layout (`x y z r g b`, 3 decimals,
-    integer colours) spread over 12 annotation files; returns its bytes."""
+    integer colours) spread over one annotation file per class; returns its bytes."""
     rng = np.random.default_rng(seed)
     annotations = room_dir / "Annotations"
     annotations.mkdir(parents=True, exist_ok=True)

@@ -20,7 +20,8 @@ from pathlib import Path
 
 # Run from a checkout: its package (and built extension) first, then the helpers.
 sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]
-from s3dis_common import machine, write_synthetic_room  # noqa: E402
+from _timing import machine  # noqa: E402
+from s3dis_common import write_synthetic_room  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 S3DIS_POINTS = 273_000_000

@@ -17,10 +17,11 @@ import pandas as pd
 
 # Run from a checkout: its package (and built extension) first, then the helpers.
 sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]
-from s3dis_common import best_of, machine, write_synthetic_room  # noqa: E402
+from _timing import machine  # noqa: E402
+from s3dis_common import best_of, write_synthetic_room  # noqa: E402
 
 import contextnet3d  # noqa: E402
-from contextnet3d.s3dis import load_room  # noqa: E402
+from contextnet3d.s3dis import CLASSES, load_room  # noqa: E402
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared/data/s3dis/Stanford3dDataset_v1.2_Aligned_Version"
 
@@ -61,7 +62,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         room = Path(tmp) / "Area_1" / "synthetic_1"
         write_synthetic_room(room, args.points)
-        measure(room, f"synthetic room ({args.points:,} lines in 12 files)", loadtxt=True)
+        measure(room, f"synthetic room ({args.points:,} lines in {len(CLASSES)} files)", loadtxt=True)
     for real in sorted(REAL.glob("Area_*/*")):
         measure(real, f"real room {real.parent.name}/{real.name}", loadtxt=False)
 

@@ -143,7 +143,8 @@ def _raise_failures(result: Preparation) -> None:
     listing = "; ".join(f"{room}: {error}" for room, error in result.failures)
     hint = " (rerun with on_bad_line='skip' to drop lines that cannot be repaired; finished rooms are kept)"
     first = result.failures[0][1]
-    kind = type(first) if isinstance(first, (DataFormatError, FileNotFoundError, OSError)) else ValueError
+    # _run records only DataFormatError and OSError: raise the first one's type.
+    kind = type(first)
     raise kind(f"{len(result.failures)} rooms failed: {listing}{hint}")
 
 

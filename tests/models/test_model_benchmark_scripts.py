@@ -6,6 +6,7 @@ import importlib.util
 import subprocess
 import sys
 
+import pytest
 import torch
 
 from .model_helpers import REPO
@@ -30,7 +31,7 @@ def test_model_speed_rows_have_every_figure() -> None:
 
 def test_gpu_script_skips_cleanly_without_cuda() -> None:
     if torch.cuda.is_available():
-        return
+        pytest.skip("CUDA is present: this checks the skip without it")
     out = subprocess.run(
         [sys.executable, str(REPO / "benchmarks" / "gpu_model.py")],
         capture_output=True, text=True, cwd=REPO, timeout=120,

@@ -44,7 +44,7 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
         }
         println!();
     }
-    let totals: Vec<u64> = (0..13).map(|c| areas.iter().map(|a| a.class_points[c]).sum()).collect();
+    let totals: Vec<u64> = (0..CLASSES.len()).map(|c| areas.iter().map(|a| a.class_points[c]).sum()).collect();
     let all: u64 = totals.iter().sum::<u64>().max(1);
     println!("\n{} per class:", if has_blocks { "sampled block points" } else { "points" });
     for (name, count) in CLASSES.iter().zip(&totals) {

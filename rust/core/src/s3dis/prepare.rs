@@ -10,6 +10,7 @@
 use std::path::{Path, PathBuf};
 
 use super::blocks::{room_blocks, BlockOptions, Blocks, CHANNELS};
+use super::{CLASSES, CLUTTER};
 use super::room::{load_room, Action, BadLinePolicy, ReportEntry, Room};
 use super::store::{self, ArrayOut, Header};
 use crate::error::{Error, Result};
@@ -431,10 +432,10 @@ pub fn summarize(rooms: &[RoomDone]) -> Summary {
 }
 
 /// Point counts per class of a set of rooms (for `stats`).
-pub fn class_histogram(label: &[u8]) -> [u64; 13] {
-    let mut counts = [0u64; 13];
+pub fn class_histogram(label: &[u8]) -> [u64; CLASSES.len()] {
+    let mut counts = [0u64; CLASSES.len()];
     for &l in label {
-        counts[(l as usize).min(12)] += 1;
+        counts[(l as usize).min(usize::from(CLUTTER))] += 1;
     }
     counts
 }
@@ -449,7 +450,7 @@ pub struct AreaStats {
     /// Blocks, when the folder holds shards.
     pub blocks: Option<usize>,
     /// Points per class: of the rooms, or of the sampled block points.
-    pub class_points: [u64; 13],
+    pub class_points: [u64; CLASSES.len()],
 }
 
 /// The block shards under an output of `split`, in (area, room) order.
