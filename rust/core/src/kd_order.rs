@@ -214,7 +214,8 @@ fn check_cloud_size(n: usize) -> Result<()> {
     }
     if n > u32::MAX as usize {
         return Err(Error::invalid(format!(
-            "kd_order handles at most 2^32 points per cloud, got {n}"
+            "kd_order handles at most 2^31 points per cloud (a power of two that fits u32 indices), got {n}; \
+             split the cloud or resample it to 2^31 points or fewer"
         )));
     }
     Ok(())

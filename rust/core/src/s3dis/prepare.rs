@@ -193,7 +193,7 @@ pub fn read_room_file(path: &Path) -> Result<Room> {
     let array = |name: &str| {
         header
             .array(name)
-            .ok_or_else(|| Error::Format { path: path.into(), line: 0, message: format!("no array {name}") })
+            .ok_or_else(|| store::damaged(path, &format!("no array {name}")))
             .and_then(|info| store::read_array(path, info))
     };
     let xyz = store::f32_values(&array("xyz")?);
@@ -202,7 +202,7 @@ pub fn read_room_file(path: &Path) -> Result<Room> {
     let offset: Vec<f64> =
         header.meta("offset").unwrap_or_default().split(' ').filter_map(|v| v.parse().ok()).collect();
     if offset.len() != 3 || rgb.len() != xyz.len() || label.len() * 3 != xyz.len() {
-        return Err(Error::Format { path: path.into(), line: 0, message: "inconsistent room file".into() });
+        return Err(store::damaged(path, "its arrays and offset disagree in size"));
     }
     Ok(Room {
         area: header.meta("area").unwrap_or_default().to_string(),
@@ -487,11 +487,7 @@ pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)
             progress(&path.to_string_lossy());
             let header = store::read_header(&path, "blocks")?;
             let k = entry(&mut areas, &area);
-            let labels = header.array("labels").cloned().ok_or_else(|| Error::Format {
-                path: path.clone(),
-                line: 0,
-                message: "no labels array".into(),
-            })?;
+            let labels = header.array("labels").cloned().ok_or_else(|| store::damaged(&path, "no array labels"))?;
             let histogram = class_histogram(&store::read_array(&path, &labels)?);
             let a = &mut areas[k];
             a.rooms += 1;

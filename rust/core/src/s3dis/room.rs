@@ -338,7 +338,7 @@ fn parse_file(path: &Path, policy: BadLinePolicy, buffer: &mut Vec<u8>) -> Resul
                             path: path.to_path_buf(),
                             line,
                             message: format!(
-                                "{detail}: {:?} (lines like this can be skipped and reported instead)",
+                                "{detail}: {:?}; to drop such lines and list them in the report, pass on_bad_line=\"skip\" (CLI: --on-bad-line skip)",
                                 issue.text
                             ),
                         });

@@ -182,8 +182,9 @@ pub fn write_file(path: &Path, kind: &str, meta: &[(String, String)], arrays: &[
     })
 }
 
-fn damaged(path: &Path, why: &str) -> Error {
-    Error::Format { path: path.to_path_buf(), line: 0, message: format!("damaged or foreign file: {why}") }
+/// A prepared file that cannot be read: what is wrong and what to do.
+pub(crate) fn damaged(path: &Path, why: &str) -> Error {
+    Error::Format { path: path.to_path_buf(), line: 0, message: format!("damaged or foreign file: {why}; delete it and make it again (collect makes .room files, split .blocks files)") }
 }
 
 fn u32_at(bytes: &[u8], at: usize) -> u32 {
