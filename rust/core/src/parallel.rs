@@ -79,12 +79,19 @@ pub fn install<R: Send>(work: impl FnOnce() -> R + Send) -> Result<R> {
     Ok(pool()?.install(work))
 }
 
+/// Held by every test that resizes the process-wide pool: the tests run in
+/// parallel, and one resizing it under another would let that one measure
+/// the wrong thread count.
+#[cfg(test)]
+pub(crate) static RESIZING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn resizing_changes_the_pool_seen_by_install() {
+        let _pool = RESIZING.lock().unwrap_or_else(|e| e.into_inner());
         set_num_threads(3).unwrap();
         assert_eq!(install(rayon::current_num_threads).unwrap(), 3);
         set_num_threads(1).unwrap();

@@ -479,16 +479,19 @@ mod tests {
 
     #[test]
     fn the_plain_fast_path_agrees_with_the_general_parser() {
-        let lines: &[&[u8]] = &[
-            b"-15.609 39.505 2.214 71 64 54\n",
-            b"1.0\t2.0 3.0 106.000000 7 255.0  \r\n",
-            b"0 0 0 0 0 0",
-            b"-0.5 .5 5. 1 2 3\n",
-            b"123456789012.3456 1 2 3 4 5\n",
+        // (line, whether the fast path takes it: mantissas of up to 15 digits).
+        let lines: &[(&[u8], bool)] = &[
+            (b"-15.609 39.505 2.214 71 64 54\n", true),
+            (b"1.0\t2.0 3.0 106.000000 7 255.0  \r\n", true),
+            (b"0 0 0 0 0 0", true),
+            (b"-0.5 .5 5. 1 2 3\n", true),
+            (b"123456789012.3456 1 2 3 4 5\n", false),
         ];
-        for &line in lines {
+        for &(line, taken) in lines {
             let general = parse_line(line.strip_suffix(b"\n").unwrap_or(line)).unwrap();
-            if let Some((point, next)) = parse_plain_line(line, 0) {
+            let fast = parse_plain_line(line, 0);
+            assert_eq!(fast.is_some(), taken, "{}", escape(line));
+            if let Some((point, next)) = fast {
                 assert_eq!(point, general, "{}", escape(line));
                 assert_eq!(next, line.len());
             }

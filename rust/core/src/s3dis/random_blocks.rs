@@ -267,6 +267,7 @@ mod tests {
     fn results_follow_the_seed_not_the_thread_count() {
         let (xyz, rgb, label) = room();
         let opts = options(24, 11);
+        let _pool = parallel::RESIZING.lock().unwrap_or_else(|e| e.into_inner());
         parallel::set_num_threads(1).unwrap();
         let one = random_blocks(&xyz, &rgb, &label, &opts).unwrap();
         parallel::set_num_threads(3).unwrap();

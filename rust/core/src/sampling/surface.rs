@@ -145,6 +145,7 @@ mod tests {
     #[test]
     fn result_does_not_depend_on_the_thread_count() {
         let (v, f) = two_panels();
+        let _pool = parallel::RESIZING.lock().unwrap_or_else(|e| e.into_inner());
         parallel::set_num_threads(1).unwrap();
         let one = sample_surface(&v, &f, 3 * CHUNK + 17, 2).unwrap();
         parallel::set_num_threads(3).unwrap();
