@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::parallel;
-use crate::sampling::resample;
+use crate::sampling::resample_into;
 
 /// How a block of `count` points is brought to `num_point`: the rules of
 /// [`resample`](crate::sampling::resample) (`NoReplacement`, or PointNet's `sample_data`).
@@ -51,11 +51,11 @@ impl FromStr for Features {
 }
 
 /// How every block is sampled and written: its size (for the centre of
-/// `cx, cy`), its points, the sampling rule and the feature layout.
+/// `cx, cy`), the sampling rule and the feature layout (the number of points
+/// is the length of the rows written).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct BlockSampling {
     pub block_size: f64,
-    pub num_point: usize,
     pub sampling: Sampling,
     pub features: Features,
 }
@@ -179,7 +179,6 @@ pub(crate) struct BlockWriter {
     colour: [f32; 256],
     scales: [Quotient; 3],
     block_size: f64,
-    num_point: usize,
     sampling: Sampling,
     features: Features,
 }
@@ -200,7 +199,6 @@ impl BlockWriter {
             colour: std::array::from_fn(|v| (v as f64 / 255.0) as f32),
             scales: maxima.map(Quotient::new),
             block_size: options.block_size,
-            num_point: options.num_point,
             sampling: options.sampling,
             features: options.features,
         })
@@ -211,13 +209,15 @@ impl BlockWriter {
     /// is a buffer kept between blocks.
     pub fn write(&self, inside: &[u32], seed: u64, origin: [f64; 2], scratch: &mut Vec<Record>, rows: BlockRows<'_>) -> Result<()> {
         let BlockRows { features, labels, indices } = rows;
-        let picks = resample(inside.len(), self.num_point, seed, self.sampling)?;
+        // The picks are drawn into the block's index rows, then mapped from
+        // positions among the members to room indices in place.
+        resample_into(inside.len(), seed, self.sampling, indices)?;
+        for slot in indices.iter_mut() {
+            *slot = i64::from(inside[*slot as usize]);
+        }
         // One random pass gathers the sampled records, in a loop that does
         // nothing else, so that many reads are in flight at once; the
         // features are then written from this block-sized buffer.
-        for (slot, &pick) in indices.iter_mut().zip(&picks) {
-            *slot = i64::from(inside[pick as usize]);
-        }
         scratch.clear();
         scratch.extend(indices.iter().map(|&at| self.records[at as usize]));
         // The minimum in float32 is the float64 minimum: the conversion is

@@ -49,7 +49,7 @@ impl BlockOptions {
     /// The part of the options that says how a block's points are sampled
     /// and written, whatever chose the block.
     pub(crate) fn block_sampling(&self) -> BlockSampling {
-        BlockSampling { block_size: self.block_size, num_point: self.num_point, sampling: self.sampling, features: self.features }
+        BlockSampling { block_size: self.block_size, sampling: self.sampling, features: self.features }
     }
 
     pub fn validate(&self) -> Result<()> {

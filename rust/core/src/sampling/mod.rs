@@ -6,5 +6,5 @@ pub mod resample;
 pub mod surface;
 
 pub use farthest_point::{farthest_point_sample, farthest_point_sample_batch};
-pub use resample::{resample, ResampleMode};
+pub use resample::{resample, resample_into, ResampleMode};
 pub use surface::{sample_surface, SurfaceSamples};

@@ -49,6 +49,15 @@ impl FromStr for ResampleMode {
 
 /// `num_point` indices into `n` points, deterministic for `seed`.
 pub fn resample(n: usize, num_point: usize, seed: u64, mode: ResampleMode) -> Result<Vec<i64>> {
+    let mut indices = vec![0; num_point];
+    resample_into(n, seed, mode, &mut indices)?;
+    Ok(indices)
+}
+
+/// [`resample`] into `out` (`num_point = out.len()` indices), for callers that
+/// draw many samples into buffers they already have (a block's output rows).
+pub fn resample_into(n: usize, seed: u64, mode: ResampleMode, out: &mut [i64]) -> Result<()> {
+    let num_point = out.len();
     if n == 0 {
         return Err(Error::invalid(format!(
             "cannot resample an empty cloud (n = 0) to {num_point} points"
@@ -58,30 +67,25 @@ pub fn resample(n: usize, num_point: usize, seed: u64, mode: ResampleMode) -> Re
         return Err(Error::invalid("num_point must be at least 1, got 0"));
     }
     let mut rng = random::generator(seed, 0);
-    let as_i64 = |i: usize| i as i64;
-    let indices = match mode {
-        ResampleMode::PointNet if n == num_point => (0..n).map(as_i64).collect(),
-        ResampleMode::PointNet if n > num_point => {
-            (0..num_point).map(|_| below(&mut rng, n) as i64).collect()
-        }
+    let identity = |out: &mut [i64]| out.iter_mut().enumerate().for_each(|(i, slot)| *slot = (i % n) as i64);
+    match mode {
+        ResampleMode::PointNet if n == num_point => identity(out),
+        ResampleMode::PointNet if n > num_point => out.iter_mut().for_each(|slot| *slot = below(&mut rng, n) as i64),
         ResampleMode::PointNet => {
-            let extra = (0..num_point - n).map(|_| below(&mut rng, n) as i64);
-            (0..n).map(as_i64).chain(extra).collect()
+            identity(&mut out[..n]);
+            out[n..].iter_mut().for_each(|slot| *slot = below(&mut rng, n) as i64);
         }
         ResampleMode::NoReplacement if n >= num_point => {
-            index::sample(&mut rng, n, num_point).into_iter().map(as_i64).collect()
+            out.iter_mut().zip(index::sample(&mut rng, n, num_point)).for_each(|(slot, i)| *slot = i as i64);
         }
         ResampleMode::NoReplacement => {
-            let mut out = Vec::with_capacity(num_point);
-            for _ in 0..num_point / n {
-                out.extend((0..n).map(as_i64));
-            }
-            let rest = num_point % n;
-            out.extend(index::sample(&mut rng, n, rest).into_iter().map(as_i64));
-            out
+            // Every point num_point / n times, in order, then distinct extras.
+            let whole = num_point - num_point % n;
+            identity(&mut out[..whole]);
+            out[whole..].iter_mut().zip(index::sample(&mut rng, n, num_point % n)).for_each(|(slot, i)| *slot = i as i64);
         }
-    };
-    Ok(indices)
+    }
+    Ok(())
 }
 
 /// `rng.random_range(0..n)`, inlined: for `n < 2^32` rand 0.9 draws a
