@@ -15,10 +15,16 @@ pub const DATA: u8 = 1;
 pub const USAGE: u8 = 2;
 pub const IO: u8 = 3;
 
-pub fn code_for(error: &Error) -> ExitCode {
-    ExitCode::from(match error {
+/// The exit status of an error. The codes rise with how far from the data the
+/// fault is, so several failures exit with the largest of theirs.
+pub fn code(error: &Error) -> u8 {
+    match error {
         Error::InvalidInput(_) => USAGE,
         Error::Io { .. } => IO,
         Error::Format { .. } => DATA,
-    })
+    }
+}
+
+pub fn code_for(error: &Error) -> ExitCode {
+    ExitCode::from(code(error))
 }

@@ -149,14 +149,10 @@ fn finish(out: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str,
     for (room, error) in failed {
         eprintln!("  {room}: {error}");
     }
-    let code = if failed.iter().all(|(_, e)| matches!(e, Error::Format { .. })) {
+    let code = failed.iter().map(|(_, e)| exit::code(e)).max().unwrap_or(exit::DATA);
+    if code == exit::DATA {
         eprintln!("rerun with --on-bad-line skip to drop lines that cannot be repaired (finished rooms are kept)");
-        exit::DATA
-    } else if failed.iter().any(|(_, e)| matches!(e, Error::Io { .. })) {
-        exit::IO
-    } else {
-        exit::USAGE
-    };
+    }
     Ok(ExitCode::from(code))
 }
 

@@ -317,16 +317,15 @@ impl CellGrid {
         let (block_size, stride) = (options.block_size, options.stride);
         let nx = blocks_per_axis(maxima[0], block_size, stride);
         let ny = blocks_per_axis(maxima[1], block_size, stride);
-        let cells = nx.checked_mul(ny).filter(|&c| c <= 1 << 32).ok_or_else(|| {
-            Error::invalid(format!(
-                "a {nx} x {ny} grid of blocks is too large; is the room in metres and shifted to the origin?"
-            ))
-        })?;
+        // Cell ranges pack into 16 bits per bound (see `unpack`); the product
+        // then fits a u32 cell index.
         if nx > usize::from(u16::MAX) || ny > usize::from(u16::MAX) {
             return Err(Error::invalid(format!(
-                "a {nx} x {ny} grid of blocks is too large (at most 65535 per axis); is the room in metres?"
+                "a {nx} x {ny} grid of blocks is too large (at most 65535 per axis); \
+                 is the room in metres and shifted to the origin?"
             )));
         }
+        let cells = nx * ny;
         let x_cells = AxisCells::new(nx, block_size, stride, maxima[0]);
         let y_cells = AxisCells::new(ny, block_size, stride, maxima[1]);
         Ok(CellGrid { x_cells, y_cells, ny, cells })

@@ -162,9 +162,9 @@ struct ChunkResult {
     points: Vec<Point>,
     /// Lines in the chunk (its `\n` count, plus a final unterminated line).
     lines: u64,
+    /// Under [`BadLinePolicy::Error`] parsing stops at the first failed line,
+    /// which is then the last issue.
     issues: Vec<Issue>,
-    /// Under [`BadLinePolicy::Error`] parsing stops at the first failed line.
-    stopped: bool,
 }
 
 fn parse_chunk(bytes: &[u8], policy: BadLinePolicy) -> ChunkResult {
@@ -196,12 +196,12 @@ fn parse_chunk(bytes: &[u8], policy: BadLinePolicy) -> ChunkResult {
                 }
                 issues.push(Issue { local_line: lines, text: parse::escape(line), outcome });
                 if failed && policy == BadLinePolicy::Error {
-                    return ChunkResult { points, lines, issues, stopped: true };
+                    return ChunkResult { points, lines, issues };
                 }
             }
         }
     }
-    ChunkResult { points, lines, issues, stopped: false }
+    ChunkResult { points, lines, issues }
 }
 
 /// Parses one annotation file into `points`, adding to `report`.
@@ -353,7 +353,6 @@ fn parse_file(path: &Path, policy: BadLinePolicy, buffer: &mut Vec<u8>) -> Resul
                 }
             }
         }
-        debug_assert!(!chunk.stopped || policy == BadLinePolicy::Error);
         kept.push(chunk.points);
         base += chunk.lines;
     }
