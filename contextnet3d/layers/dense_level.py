@@ -61,6 +61,12 @@ class DenseLevelMLP(nn.Module):
         )
         self.norms = nn.ModuleList([nn.BatchNorm1d(w) for w in self.widths])
         self.fold_cache = FoldCache()
+        # Source src's weight stacks the rows of layers first_layer[src] .. K-1.
+        self._row_slices = {
+            (src, k): slice(sum(self.widths[first:k]), sum(self.widths[first : k + 1]))
+            for src, first in enumerate(self.first_layer)
+            for k in range(first, len(self.widths))
+        }
         self.reset_parameters()
 
     @property
@@ -87,9 +93,9 @@ class DenseLevelMLP(nn.Module):
         return norm
 
     def _rows(self, src: int, k: int) -> slice:
-        first = self.first_layer[src]
-        start = sum(self.widths[first:k])
-        return slice(start, start + self.widths[k])
+        """Layer k's rows of source ``src``'s stacked weight (taken per forward call,
+        so worked out once in ``__init__``)."""
+        return self._row_slices[src, k]
 
     def layer_weight(self, k: int) -> Tensor:
         """(widths[k], layer_in_channels(k)): layer k's weight over cat(input, h_1..h_{k-1})."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -14,7 +15,7 @@ ROOT = 0
 """Node size meaning "the whole cloud" (the k-d root) in ``aggregation_node_sizes``."""
 
 
-def _is_pow2(n: int) -> bool:
+def is_pow2(n: int) -> bool:
     return n >= 1 and (n & (n - 1)) == 0
 
 
@@ -89,7 +90,7 @@ class ContextNetConfig:
             raise ValueError(f"partseg needs num_categories >= 1, got {self.num_categories}")
         rf = self.receptive_fields
         n_levels = len(rf)
-        if n_levels < 1 or not all(_is_pow2(r) and r >= 2 for r in rf):
+        if n_levels < 1 or not all(is_pow2(r) and r >= 2 for r in rf):
             raise ValueError(f"receptive_fields must be powers of two >= 2, got {rf}")
         if any(b <= a for a, b in zip(rf, rf[1:])):
             raise ValueError(f"receptive_fields must increase (nested k-d nodes), got {rf}")
@@ -109,7 +110,7 @@ class ContextNetConfig:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
         sizes = self.resolved_node_sizes()
         finite = [s for s in sizes if s != ROOT]
-        if not all(_is_pow2(s) for s in finite) or any(
+        if not all(is_pow2(s) for s in finite) or any(
             b != ROOT and b < a for a, b in zip(sizes, sizes[1:])
         ) or ROOT in sizes[:-1]:
             raise ValueError(
@@ -161,9 +162,10 @@ class ContextNetConfig:
             return tuple(rf[:n_enc])
         return tuple(rf[: n_enc - 1]) + (ROOT,)
 
-    @property
+    @functools.cached_property
     def min_points(self) -> int:
-        """Smallest N the network accepts: its largest region must fit."""
+        """Smallest N the network accepts: its largest region must fit (read on
+        every forward call; the config is frozen, so it is worked out once)."""
         return max([*self.receptive_fields, *self.resolved_node_sizes()])
 
     def replace(self, **changes: Any) -> ContextNetConfig:

@@ -21,7 +21,7 @@ from contextnet3d.layers.non_local import NonLocalRegions
 from contextnet3d.layers.recalibration import RegionRecalibration
 from contextnet3d.layers.tree_linear import TreeLinear
 from contextnet3d.layers.tree_ops import tree_max_pool
-from contextnet3d.models.config import ROOT, ContextNetConfig
+from contextnet3d.models.config import ROOT, ContextNetConfig, is_pow2
 
 
 def check_points(points: Tensor, in_channels: int, min_points: int, *, model: str) -> None:
@@ -40,7 +40,7 @@ def check_points(points: Tensor, in_channels: int, min_points: int, *, model: st
             f"(C = {c}); pass tensors (B, N, {in_channels}) or build the model with "
             f"in_channels={c}"
         )
-    if n < 1 or n & (n - 1):
+    if not is_pow2(n):
         lo = 1 << max(n.bit_length() - 1, 0)
         raise ValueError(
             f"{model} needs N = 2^D points per cloud (a balanced k-d tree), got shape "
