@@ -8,8 +8,6 @@
 //! parallel, each with its own random stream, so results do not depend on the
 //! number of threads.
 
-use std::sync::Arc;
-
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
@@ -155,6 +153,8 @@ pub struct BlockPlan<'a> {
     label: &'a [u8],
     options: BlockOptions,
     maxima: [f64; 3],
+    /// Every chunk's members, one region each (see [`ChunkMembers`]).
+    members: Vec<u32>,
     chunk_lists: Vec<ChunkMembers>,
     /// Cells kept, in PointNet's order (x outer, y inner), with their counts.
     kept: Vec<(usize, usize)>,
@@ -166,7 +166,7 @@ impl<'a> BlockPlan<'a> {
     pub fn new(xyz: &'a [[f32; 3]], rgb: &'a [[u8; 3]], label: &'a [u8], options: &BlockOptions) -> Result<Self> {
         let options = *options;
         options.validate()?;
-        let empty = |maxima| BlockPlan { xyz, rgb, label, options, maxima, chunk_lists: Vec::new(), kept: Vec::new(), origins: Vec::new() };
+        let empty = |maxima| BlockPlan { xyz, rgb, label, options, maxima, members: Vec::new(), chunk_lists: Vec::new(), kept: Vec::new(), origins: Vec::new() };
         let maxima = room_extent(xyz, rgb, label)?;
         if xyz.is_empty() {
             return Ok(empty(maxima));
@@ -220,24 +220,23 @@ impl<'a> BlockPlan<'a> {
                 })
                 .collect()
         })?;
-        let members = Arc::new(members);
         let mut offset = 0;
         let chunk_lists: Vec<ChunkMembers> = starts
             .into_iter()
             .map(|(starts, total)| {
-                let list = ChunkMembers { offset, len: total as usize, starts, members: Arc::clone(&members) };
+                let list = ChunkMembers { offset, len: total as usize, starts };
                 offset += total as usize + 1;
                 list
             })
             .collect();
-        let cell_count = |c: usize| chunk_lists.iter().map(|list| list.run(c).len()).sum::<usize>();
+        let cell_count = |c: usize| chunk_lists.iter().map(|list| list.run(&members, c).len()).sum::<usize>();
         // Cells kept, in PointNet's order (x outer, y inner), with their counts.
         let kept: Vec<(usize, usize)> = (0..cells)
             .map(|c| (c, cell_count(c)))
             .filter(|&(_, n)| n > 0 && n >= options.min_points)
             .collect();
         let origins = kept.iter().map(|&(c, _)| [(c / ny) as f64 * stride, (c % ny) as f64 * stride]).collect();
-        Ok(BlockPlan { chunk_lists, kept, origins, ..empty(maxima) })
+        Ok(BlockPlan { members, chunk_lists, kept, origins, ..empty(maxima) })
     }
 
     /// The number of blocks kept.
@@ -262,7 +261,7 @@ impl<'a> BlockPlan<'a> {
     /// Samples and featurises every block into `features` (B, num_point, 9)
     /// and `labels`, `indices` (B, num_point), all row-major.
     pub fn fill(&self, features: &mut [f32], labels: &mut [u8], indices: &mut [i64]) -> Result<()> {
-        let BlockPlan { xyz, rgb, label, options, maxima, ref chunk_lists, ref kept, ref origins } = *self;
+        let BlockPlan { xyz, rgb, label, options, maxima, ref members, ref chunk_lists, ref kept, ref origins } = *self;
         let num_point = options.num_point;
         check_output(kept.len(), num_point, features, labels, indices)?;
         if kept.is_empty() {
@@ -280,7 +279,7 @@ impl<'a> BlockPlan<'a> {
                         inside.clear();
                         inside.reserve(n);
                         for list in chunk_lists {
-                            inside.extend_from_slice(list.run(cell));
+                            inside.extend_from_slice(list.run(members, cell));
                         }
                         writer.write(inside, block_seed(options.seed, cell), origins[b], scratch, rows)
                     },
@@ -442,20 +441,19 @@ impl CellGrid {
 }
 
 /// The members of one chunk of points, sorted by cell, in its region
-/// `members[offset..offset + len]` of the buffer all chunks share: cell `c`'s
+/// `members[offset..offset + len]` of the plan's buffer: cell `c`'s
 /// run is `starts[c]..starts[c + 1]` in the region (the last one runs to the
 /// end).
 struct ChunkMembers {
     starts: Vec<u32>,
     offset: usize,
     len: usize,
-    members: Arc<Vec<u32>>,
 }
 
 impl ChunkMembers {
-    fn run(&self, c: usize) -> &[u32] {
+    fn run<'m>(&self, members: &'m [u32], c: usize) -> &'m [u32] {
         let end = self.starts.get(c + 1).map_or(self.len, |&e| e as usize);
-        &self.members[self.offset..self.offset + self.len][self.starts[c] as usize..end]
+        &members[self.offset..self.offset + self.len][self.starts[c] as usize..end]
     }
 }
 
@@ -624,7 +622,7 @@ mod tests {
                         continue;
                     }
                     assert_eq!(kept.next(), Some(&(c, inside.len())));
-                    let members: Vec<usize> = plan.chunk_lists.iter().flat_map(|list| list.run(c)).map(|&i| i as usize).collect();
+                    let members: Vec<usize> = plan.chunk_lists.iter().flat_map(|list| list.run(&plan.members, c)).map(|&i| i as usize).collect();
                     assert_eq!(members, inside, "cell {c}, block {size}, stride {stride}");
                 }
                 assert_eq!(kept.next(), None);
