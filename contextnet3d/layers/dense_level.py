@@ -24,7 +24,7 @@ from contextnet3d.layers.tree_linear import (
     folded_batch_norm,
     normalize_activate,
 )
-from contextnet3d.layers.fold_cache import FoldCache
+from contextnet3d.layers.fold_cache import FoldCache, batch_norm_sources
 from contextnet3d.layers.tree_ops import broadcast_add_
 
 
@@ -130,7 +130,7 @@ class DenseLevelMLP(nn.Module):
                 return folded, torch.cat(shifts)
 
             norms = [self._norm(k) for k in range(k_layers)]
-            sources = [*weights, *(t for n in norms for t in (n.weight, n.bias, n.running_mean, n.running_var) if t is not None)]
+            sources = [*weights, *batch_norm_sources(norms)]
             weights, bias = self.fold_cache.get(sources, tuple(n.eps for n in norms), fold)
         points = parts[0]
         b, n, _ = points.shape

@@ -20,7 +20,7 @@ from collections.abc import Callable, Hashable, Sequence
 from typing import TypeVar
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
 T = TypeVar("T")
 
@@ -47,3 +47,8 @@ class FoldCache:
 
     def clear(self) -> None:
         self._key, self._value = None, None
+
+
+def batch_norm_sources(norms: Sequence[nn.BatchNorm1d]) -> list[Tensor]:
+    """The tensors a BatchNorm fold reads: affine parameters and running statistics."""
+    return [t for n in norms for t in (n.weight, n.bias, n.running_mean, n.running_var) if t is not None]

@@ -17,7 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from contextnet3d.layers.fold_cache import FoldCache
+from contextnet3d.layers.fold_cache import FoldCache, batch_norm_sources
 from contextnet3d.layers.tree_ops import broadcast_add_
 
 
@@ -119,7 +119,7 @@ class TreeLinear(nn.Module):
                 scale, shift = folded_batch_norm(norm)
                 return [w * scale[:, None] for w in weights], shift
 
-            sources = [*weights, *(t for t in (norm.weight, norm.bias, norm.running_mean, norm.running_var) if t is not None)]
+            sources = [*weights, *batch_norm_sources([norm])]
             return self.fold_cache.get(sources, norm.eps, fold)
         return weights, self.bias
 
