@@ -75,15 +75,21 @@ def _as_label_tensor(labels: Labels, name: str, device: torch.device) -> torch.T
     return tensor.to(device=device, dtype=torch.int64)
 
 
-def _check_range(labels: torch.Tensor, name: str, upper: int, what: str) -> None:
-    """Raise ``ValueError`` naming the first label outside ``[0, upper)``."""
-    bad = (labels < 0) | (labels >= upper)
-    if bool(bad.any()):
-        first = int(labels[bad][0])
-        raise ValueError(
-            f"{name} holds the label {first}, outside [0, {upper}) ({upper} {what});"
-            " check the label mapping, or pass ignore_index for a padding value"
-        )
+def _check_range(labels: torch.Tensor, name: str, upper: int, what: str, keep: torch.Tensor | None = None) -> None:
+    """Raise ``ValueError`` naming the first label outside ``[0, upper)`` (among ``keep``)."""
+    if labels.numel() == 0:
+        return
+    # One min/max pass (a sync point): cheaper than building a mask of bad labels,
+    # which is only built once a bad label is known to exist.
+    checked = labels if keep is None else torch.where(keep, labels, 0)
+    low, high = torch.aminmax(checked)
+    if int(low) >= 0 and int(high) < upper:
+        return
+    first = int(checked[(checked < 0) | (checked >= upper)][0])
+    raise ValueError(
+        f"{name} holds the label {first}, outside [0, {upper}) ({upper} {what});"
+        " check the label mapping, or pass ignore_index for a padding value"
+    )
 
 
 def _distributed_sum_(tensors: Sequence[torch.Tensor], group: Any) -> None:
@@ -188,18 +194,18 @@ class ConfusionMatrix:
             )
         pred_t = pred_t.reshape(-1)
         target_t = target_t.reshape(-1)
-        if self.ignore_index is not None:
-            keep = target_t != self.ignore_index
-            pred_t = pred_t[keep]
-            target_t = target_t[keep]
-        if target_t.numel() == 0:
-            return
-        _check_range(target_t, "target", self.num_classes, "classes")
-        _check_range(pred_t, "pred", self.num_classes, "classes")
+        keep = None if self.ignore_index is None else target_t != self.ignore_index
+        _check_range(target_t, "target", self.num_classes, "classes", keep)
+        _check_range(pred_t, "pred", self.num_classes, "classes", keep)
         # One bincount over the flattened (row, column) index: no loop over points.
-        # Without weights it is deterministic on CUDA too.
+        # Ignored points go to one spare bin past the matrix instead of being
+        # masked out (boolean indexing costs more than the count itself). Without
+        # weights, bincount is deterministic on CUDA too.
+        cells_in_matrix = self.num_classes * self.num_classes
         cells = target_t * self.num_classes + pred_t
-        counts = torch.bincount(cells, minlength=self.num_classes * self.num_classes)
+        if keep is not None:
+            cells = torch.where(keep, cells, cells_in_matrix)
+        counts = torch.bincount(cells, minlength=cells_in_matrix + 1)[:cells_in_matrix]
         self.matrix += counts.reshape(self.num_classes, self.num_classes)
 
     def reset(self) -> None:
@@ -450,32 +456,41 @@ class PartSegmentationIoU:
         if category_t.shape != (batch,):
             raise ValueError(f"category must have shape ({batch},) for a batch of {batch} shapes, got {tuple(category_t.shape)}")
         _check_range(category_t, "category", self.num_categories, "categories")
-        if self.ignore_index is not None:
-            keep = target_t != self.ignore_index
-        else:
-            keep = torch.ones_like(target_t, dtype=torch.bool)
-        _check_range(target_t[keep], "target", self.num_parts, "parts")
-        _check_range(pred_t[keep], "pred", self.num_parts, "parts")
+        keep = None if self.ignore_index is None else target_t != self.ignore_index
+        _check_range(target_t, "target", self.num_parts, "parts", keep)
+        _check_range(pred_t, "pred", self.num_parts, "parts", keep)
+        if keep is not None:
+            # Any valid part id: these points go to the spare bin below.
+            target_t = torch.where(keep, target_t, 0)
+            pred_t = torch.where(keep, pred_t, 0)
         parts_of_shape = self._membership[category_t]  # (B, P)
-        shape_index = torch.arange(batch, device=self.device).unsqueeze(1).expand_as(target_t)
-        target_in_category = parts_of_shape[shape_index[keep], target_t[keep]]
+        target_in_category = parts_of_shape.gather(1, target_t)  # (B, N)
+        if keep is not None:
+            target_in_category |= ~keep
         if not bool(target_in_category.all()):
-            bad = int(torch.nonzero(~target_in_category)[0])
-            bad_shape = int(shape_index[keep][bad])
-            bad_part = int(target_t[keep][bad])
-            name = self.category_names[int(category_t[bad_shape])]
+            bad_shape, bad_point = (int(index) for index in torch.nonzero(~target_in_category)[0])
+            bad_category = int(category_t[bad_shape])
             raise ValueError(
-                f"shape {bad_shape} of the batch is a {name!r} but its ground truth holds part {bad_part},"
-                f" which is not one of that category's parts {self.parts_of_category[int(category_t[bad_shape])]};"
-                " check the category labels against the part labels"
+                f"shape {bad_shape} of the batch is a {self.category_names[bad_category]!r} but its ground truth"
+                f" holds part {int(target_t[bad_shape, bad_point])}, which is not one of that category's parts"
+                f" {self.parts_of_category[bad_category]}; check the category labels against the part labels"
             )
 
-        def per_shape_counts(labels: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-            # One bincount over (shape, part) cells for the whole batch.
-            cells = shape_index[mask] * self.num_parts + labels[mask]
-            return torch.bincount(cells, minlength=batch * self.num_parts).reshape(batch, self.num_parts)
+        # (shape, part) cells counted with one bincount each for the whole batch;
+        # points that do not count (ignored, or a miss for the intersection) go
+        # to one spare bin past the B * P cells.
+        cells_in_batch = batch * self.num_parts
+        shape_offset = torch.arange(batch, device=self.device).unsqueeze(1) * self.num_parts
 
-        intersection = per_shape_counts(target_t, keep & (pred_t == target_t))
+        def per_shape_counts(labels: torch.Tensor, counted: torch.Tensor | None) -> torch.Tensor:
+            cells = shape_offset + labels
+            if counted is not None:
+                cells = torch.where(counted, cells, cells_in_batch)
+            counts = torch.bincount(cells.reshape(-1), minlength=cells_in_batch + 1)[:cells_in_batch]
+            return counts.reshape(batch, self.num_parts)
+
+        hit = pred_t == target_t
+        intersection = per_shape_counts(target_t, hit if keep is None else hit & keep)
         union = per_shape_counts(target_t, keep) + per_shape_counts(pred_t, keep) - intersection
         part_iou = torch.where(
             union > 0,
@@ -505,8 +520,11 @@ class PartSegmentationIoU:
             )
         ious = self.shape_iou(pred, target, category)
         category_t = _as_label_tensor(category, "category", self.device)
-        self.iou_sum.index_add_(0, category_t, ious)
-        self.shape_count += torch.bincount(category_t, minlength=self.num_categories)
+        # A one-hot product rather than index_add_: float atomics on CUDA would make
+        # the sums depend on thread timing, and runs are meant to be reproducible.
+        one_hot = torch.nn.functional.one_hot(category_t, self.num_categories)
+        self.iou_sum += (one_hot.double() * ious.unsqueeze(1)).sum(dim=0)
+        self.shape_count += one_hot.sum(dim=0)
 
     def reset(self) -> None:
         """Zero the sums and counts."""

@@ -208,14 +208,23 @@ def test_reduce_without_distributed_is_a_no_op_and_guards_double_counting() -> N
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 def test_counts_on_cuda_match_the_hand_count() -> None:
-    metric = ConfusionMatrix(3, device="cuda")
-    metric.update(torch.tensor(PRED_3, device="cuda"), np.array(TARGET_3))
+    # Under deterministic mode too (the trainer's reproducible runs): no op used
+    # here may be one that torch refuses there.
+    was_deterministic = torch.are_deterministic_algorithms_enabled()
+    torch.use_deterministic_algorithms(True)
+    try:
+        metric = ConfusionMatrix(3, device="cuda")
+        metric.update(torch.tensor(PRED_3, device="cuda"), np.array(TARGET_3))
+        parts = PartSegmentationIoU(PARTS, CATEGORIES, device="cuda")
+        parts.update(torch.tensor(PART_PRED, device="cuda"), PART_TARGET, PART_CATEGORY)
+    finally:
+        torch.use_deterministic_algorithms(was_deterministic)
     assert metric.matrix.device.type == "cuda"
     assert metric.matrix.tolist() == MATRIX_3
     assert metric.miou == pytest.approx(MIOU_3, abs=1e-12)
-    parts = PartSegmentationIoU(PARTS, CATEGORIES, device="cuda")
-    parts.update(torch.tensor(PART_PRED, device="cuda"), PART_TARGET, PART_CATEGORY)
+    assert parts.iou_sum.device.type == "cuda"
     assert parts.instance_miou == pytest.approx(INSTANCE_MIOU, abs=1e-12)
+    assert parts.class_miou == pytest.approx(CLASS_MIOU, abs=1e-12)
 
 
 # Part segmentation: three categories; "cup" has parts 0, 1; "lamp" 2, 3, 4; "bag" 5
