@@ -62,9 +62,10 @@ def _as_label_tensor(labels: Labels, name: str, device: torch.device) -> torch.T
                 f"{name} must hold integer labels, got a numpy array of dtype {array.dtype}"
                 " (pass predicted labels, e.g. logits.argmax(-1), not scores)"
             )
-        # torch.from_numpy warns on read-only arrays (memory-mapped labels are):
-        # a copy is needed anyway unless the array is already writable int64.
-        if not array.flags.writeable or array.dtype != np.int64:
+        # torch.from_numpy warns on read-only arrays (memory-mapped labels are) and
+        # refuses negative strides (a reversed view): a copy is needed anyway
+        # unless the array is already a writable int64 one.
+        if not array.flags.writeable or array.dtype != np.int64 or any(stride < 0 for stride in array.strides):
             array = array.astype(np.int64)
         tensor = torch.from_numpy(array)
     if tensor.dtype.is_floating_point or tensor.dtype.is_complex or tensor.dtype == torch.bool:

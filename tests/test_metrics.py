@@ -98,6 +98,9 @@ def test_numpy_and_torch_inputs_give_the_same_counts() -> None:
     read_only.flags.writeable = False  # as memory-mapped labels are; must not warn
     from_numpy.update(np.array(PRED_3, dtype=np.int16), read_only)
     assert from_torch.matrix.tolist() == MATRIX_3 == from_numpy.matrix.tolist()
+    reversed_views = ConfusionMatrix(3)
+    reversed_views.update(np.array(PRED_3[::-1])[::-1], np.array(TARGET_3[::-1])[::-1])
+    assert reversed_views.matrix.tolist() == MATRIX_3
 
 
 def test_ignore_index_drops_those_points() -> None:
