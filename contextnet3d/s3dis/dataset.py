@@ -1,0 +1,272 @@
+"""S3DIS as torch datasets: the prepared grid blocks of some areas, or fresh random
+blocks drawn from the collected rooms every epoch.
+
+Neither loads the dataset into memory. Grid blocks are read from the memory-mapped
+shards, and only a few shards are kept mapped at a time (a mapping's touched pages
+count towards the process's resident memory, so keeping every shard of an epoch
+mapped would grow it to the size of the dataset). Random blocks keep a few rooms
+at a time, and :class:`RoomWindowSampler` visits the rooms a few at a time so a
+worker does not reload a room for every block.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections import OrderedDict
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+import polars as pl
+import torch
+from torch.utils.data import Dataset, Sampler
+
+from contextnet3d import DataFormatError
+from contextnet3d.s3dis.blocks import Blocks, random_blocks
+from contextnet3d.s3dis.prepare import MANIFEST, load_manifest, read_room_file, read_shard
+from contextnet3d.s3dis.room import CLASSES, Room
+
+#: Input channels of each channel set, as slices of PointNet's 9: the block-centred
+#: xyz (the paper's XYZ row), with rgb, or all nine.
+CHANNEL_SLICES = {"xyz": slice(0, 3), "xyzrgb": slice(0, 6), "pointnet9": slice(0, 9)}
+#: Shards (or rooms) a dataset keeps open at once in each process.
+OPEN_AT_ONCE = 8
+
+K = TypeVar("K")
+V = TypeVar("V")
+
+
+def _area_number(area: str) -> int:
+    match = re.fullmatch(r"Area_(\d+)", area)
+    if match is None:
+        raise DataFormatError(f"area {area!r} in the manifest is not named Area_N")
+    return int(match.group(1))
+
+
+def fold_areas(test_area: int, split: str) -> list[int]:
+    """The areas of a 6-fold split: ``test`` is Area ``test_area``, ``train`` the others."""
+    if not 1 <= test_area <= 6:
+        raise ValueError(f"test_area must be 1..6, got {test_area}")
+    if split == "test":
+        return [test_area]
+    if split == "train":
+        return [a for a in range(1, 7) if a != test_area]
+    raise ValueError(f"split must be 'train' or 'test', got {split!r}")
+
+
+class _Recent(OrderedDict[K, V]):
+    """The ``limit`` most recently used entries."""
+
+    def __init__(self, limit: int) -> None:
+        super().__init__()
+        self.limit = limit
+
+    def get_or_open(self, key: K, open_: Callable[[K], V]) -> V:
+        if key in self:
+            self.move_to_end(key)
+            return self[key]
+        value = open_(key)
+        self[key] = value
+        while len(self) > self.limit:
+            self.popitem(last=False)
+        return value
+
+
+def _select_channels(channels: str) -> slice:
+    if channels not in CHANNEL_SLICES:
+        raise ValueError(f"channels must be one of {list(CHANNEL_SLICES)}, got {channels!r}")
+    return CHANNEL_SLICES[channels]
+
+
+class S3DISBlocks(Dataset[dict[str, Any]]):
+    """The grid blocks of a prepared folder (``contextnet3d prepare s3dis``) in some areas.
+
+    Item ``i`` is ``{"points": float32 (num_point, C), "labels": int64 (num_point,)}``,
+    writable copies of the block's rows, with C = 3, 6 or 9 by ``channels``.
+
+    Args:
+        prepared: the folder holding ``manifest.parquet`` and the shards.
+        areas: area numbers to include (:func:`fold_areas` for a fold).
+        channels: ``xyz``, ``xyzrgb`` or ``pointnet9``.
+    """
+
+    classes = CLASSES
+    num_classes = len(CLASSES)
+
+    def __init__(self, prepared: str | os.PathLike[str], areas: Sequence[int], *, channels: str = "pointnet9") -> None:
+        self.root = Path(prepared)
+        if not (self.root / MANIFEST).is_file():
+            raise DataFormatError(
+                f"{self.root}: no {MANIFEST}; prepare S3DIS first "
+                f"(contextnet3d prepare s3dis RAW {self.root})"
+            )
+        manifest = load_manifest(self.root)
+        numbers = manifest["area"].map_elements(_area_number, return_dtype=pl.Int64)
+        self.manifest = manifest.filter(numbers.is_in(list(areas)))
+        if self.manifest.height == 0:
+            found = sorted(set(manifest["area"].to_list()))
+            raise DataFormatError(
+                f"{self.root}: no blocks of Area {', '.join(map(str, areas))} in {MANIFEST} "
+                f"(it holds {found}); prepare those areas or choose another test_area"
+            )
+        self.channels = _select_channels(channels)
+        self._shard = self.manifest["shard"].to_list()
+        self._row = self.manifest["row"].to_numpy()
+        self._open: _Recent[str, Blocks] = _Recent(OPEN_AT_ONCE)
+
+    def __len__(self) -> int:
+        return self.manifest.height
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        blocks = self._open.get_or_open(self._shard[i], lambda name: read_shard(self.root / name))
+        row = int(self._row[i])
+        return {
+            "points": np.array(blocks.features[row, :, self.channels]),
+            "labels": blocks.labels[row].astype(np.int64),
+        }
+
+    def label_counts(self) -> np.ndarray:
+        """Points per class over every block (for class weights)."""
+        counts = np.zeros(self.num_classes, np.int64)
+        for name in dict.fromkeys(self._shard):
+            rows = self._row[np.asarray(self._shard) == name]
+            labels = read_shard(self.root / name).labels[rows]
+            counts += np.bincount(labels.ravel(), minlength=self.num_classes)[: self.num_classes]
+        return counts
+
+
+class S3DISRandomBlocks(Dataset[dict[str, Any]]):
+    """Fresh random blocks from collected rooms (``contextnet3d prepare s3dis --collect``)
+    every epoch, through the native ``random_blocks``.
+
+    Room ``r`` gives ``ceil(coverage x points_r / num_point)`` blocks an epoch; item
+    ``i`` is one block of its room, drawn from a seed that depends on (seed, epoch,
+    i) alone, so an epoch is the same whatever the worker count. Use with
+    :class:`RoomWindowSampler` (a few rooms at a time) to keep loading cheap.
+
+    Args:
+        collected: the folder holding ``Area_N/<room>.room``.
+        areas: area numbers to include.
+        channels: ``xyz``, ``xyzrgb`` or ``pointnet9``.
+        num_point: points per block.
+        block_size: block side in metres.
+        coverage: blocks per room and epoch, in units of points / num_point.
+        seed: the run's seed.
+    """
+
+    classes = CLASSES
+    num_classes = len(CLASSES)
+
+    def __init__(
+        self,
+        collected: str | os.PathLike[str],
+        areas: Sequence[int],
+        *,
+        channels: str = "pointnet9",
+        num_point: int = 4096,
+        block_size: float = 1.0,
+        coverage: float = 1.0,
+        seed: int = 0,
+    ) -> None:
+        self.root = Path(collected)
+        self.rooms = sorted(
+            path for a in areas for path in (self.root / f"Area_{a}").glob("*.room")
+        )
+        if not self.rooms:
+            raise DataFormatError(
+                f"{self.root}: no collected rooms (Area_N/<room>.room) of Area "
+                f"{', '.join(map(str, areas))}; run contextnet3d prepare s3dis RAW {self.root} --collect"
+            )
+        self.channels = _select_channels(channels)
+        self.num_point, self.block_size, self.seed = num_point, block_size, seed
+        points = np.array([self._point_count(p) for p in self.rooms], dtype=np.int64)
+        self.blocks_per_room = np.maximum(1, np.ceil(coverage * points / num_point)).astype(np.int64)
+        self.starts = np.concatenate([[0], np.cumsum(self.blocks_per_room)])
+        self.epoch = 0
+        self._open: _Recent[int, Room] = _Recent(OPEN_AT_ONCE)
+
+    @staticmethod
+    def _point_count(path: Path) -> int:
+        from contextnet3d.s3dis.store import read_container
+
+        arrays, _ = read_container(path, "room")
+        return int(arrays["xyz"].shape[0])
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def __len__(self) -> int:
+        return int(self.starts[-1])
+
+    def room_of(self, i: int) -> int:
+        return int(np.searchsorted(self.starts, i, side="right") - 1)
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        r = self.room_of(i)
+        room = self._open.get_or_open(r, lambda k: read_room_file(self.rooms[k]))
+        seed = int(np.random.SeedSequence((self.seed, self.epoch, i)).generate_state(1, np.uint64)[0] >> 1)
+        blocks = random_blocks(room, 1, block_size=self.block_size, num_point=self.num_point, seed=seed)
+        return {
+            "points": np.array(blocks.features[0, :, self.channels]),
+            "labels": blocks.labels[0].astype(np.int64),
+        }
+
+
+class RoomWindowSampler(Sampler[int]):
+    """Visits the rooms of a :class:`S3DISRandomBlocks` in a shuffled order, ``window``
+    rooms at a time, the blocks of a window shuffled together: batches mix several
+    rooms while each worker holds only a few rooms at once. Sharded across
+    ``num_replicas`` processes (rank ``rank`` takes every ``num_replicas``-th index,
+    the tail cut so every rank has the same count); ``start`` skips the first
+    indices of this rank's share (a resumed epoch)."""
+
+    def __init__(
+        self, dataset: S3DISRandomBlocks, *, seed: int, window: int = 4,
+        num_replicas: int = 1, rank: int = 0,
+    ) -> None:  # fmt: skip
+        self.dataset, self.seed, self.window = dataset, seed, window
+        self.num_replicas, self.rank = num_replicas, rank
+        self.epoch, self.start = 0, 0
+
+    def set_epoch(self, epoch: int, start: int = 0) -> None:
+        self.epoch, self.start = epoch, start
+
+    def _order(self) -> np.ndarray:
+        rng = np.random.default_rng((self.seed, self.epoch, 7))
+        rooms = rng.permutation(len(self.dataset.rooms))
+        starts, counts = self.dataset.starts, self.dataset.blocks_per_room
+        order = []
+        for w in range(0, len(rooms), self.window):
+            chunk = np.concatenate([np.arange(starts[r], starts[r] + counts[r]) for r in rooms[w : w + self.window]])
+            order.append(rng.permutation(chunk))
+        full = np.concatenate(order)
+        per_rank = len(full) // self.num_replicas
+        return full[self.rank : per_rank * self.num_replicas : self.num_replicas]
+
+    def __len__(self) -> int:
+        return len(self.dataset) // self.num_replicas - self.start
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._order()[self.start :].tolist())
+
+
+def class_weights(counts: np.ndarray) -> torch.Tensor:
+    """Inverse square-root frequency weights, mean 1 over the classes present
+    (absent classes weigh 0: they cannot be learned from this data)."""
+    counts = np.asarray(counts, dtype=np.float64)
+    weights = np.where(counts > 0, 1.0 / np.sqrt(np.maximum(counts, 1)), 0.0)
+    present = weights > 0
+    weights[present] /= weights[present].mean()
+    return torch.tensor(weights, dtype=torch.float32)
+
+
+__all__ = [
+    "CHANNEL_SLICES",
+    "RoomWindowSampler",
+    "S3DISBlocks",
+    "S3DISRandomBlocks",
+    "class_weights",
+    "fold_areas",
+]
