@@ -12,19 +12,20 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from contextnet3d.cli import prepare_s3dis
+from contextnet3d.cli import prepare_s3dis, train
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="contextnet3d",
-        description="Prepare point-cloud datasets for 3DContextNet.",
+        description="Prepare point-cloud datasets for 3DContextNet, train it and score it.",
         epilog=__doc__.split("\n\n")[1],
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     prepare = commands.add_parser("prepare", help="prepare a dataset for training")
     datasets = prepare.add_subparsers(dest="dataset", required=True, metavar="DATASET")
     prepare_s3dis.register(datasets)
+    train.register(commands)
     return parser
 
 
