@@ -4,17 +4,32 @@ Data-parallel training splits each batch over the processes; a plain BatchNorm t
 normalises with the statistics of each process's share, so K processes do not train
 the network one process would with the same global batch. ``nn.SyncBatchNorm`` fixes
 that on GPUs only (it refuses CPU tensors), so this layer does the same for gloo
-runs on CPUs: the per-channel sum, sum of squares and count are summed over the
-processes (with gradients, through ``torch.distributed.nn.all_reduce``) before
-normalising. Outside training, or in a single process, it is a plain BatchNorm1d.
+runs on CPUs: each process's per-channel count, mean and centred sum of squares are
+combined over the processes (with gradients) before normalising. Outside training, or in a single process, it is a plain BatchNorm1d.
 """
 
 from __future__ import annotations
 
 import torch
 import torch.distributed as dist
-import torch.distributed.nn as dist_nn
 from torch import Tensor, nn
+
+
+class _AllReduceSum(torch.autograd.Function):
+    """Sum over the processes, differentiable: every process's loss depends on the
+    sum, so the gradient reaching each input is the sum of the gradients."""
+
+    @staticmethod
+    def forward(ctx: object, x: Tensor) -> Tensor:
+        x = x.clone()
+        dist.all_reduce(x, op=dist.ReduceOp.SUM)
+        return x
+
+    @staticmethod
+    def backward(ctx: object, grad: Tensor) -> Tensor:
+        grad = grad.clone()
+        dist.all_reduce(grad, op=dist.ReduceOp.SUM)
+        return grad
 
 
 class GlobalBatchNorm1d(nn.BatchNorm1d):
@@ -28,12 +43,21 @@ class GlobalBatchNorm1d(nn.BatchNorm1d):
             raise ValueError(f"GlobalBatchNorm1d expects (rows, channels), got shape {tuple(x.shape)}")
         c = x.shape[1]
         xf = x.float()
-        # One all-reduce for all three statistics (a sync point per layer).
-        local = torch.cat([xf.sum(0), (xf * xf).sum(0), xf.new_tensor([float(x.shape[0])])])
-        total = dist_nn.all_reduce(local)
-        count = total[-1]
-        mean = total[:c] / count
-        var = (total[c : 2 * c] / count - mean * mean).clamp_min(0.0)
+        # Each process's count, mean and centred sum of squares, combined by Chan's
+        # parallel formula: as precise as one process's BatchNorm, where the sum of
+        # squares minus the squared sum loses digits to cancellation. One all-reduce
+        # of a (processes, 2C + 1) table, each process filling its own row.
+        rank, size = dist.get_rank(), dist.get_world_size()
+        local_mean = xf.mean(0)
+        local_m2 = ((xf - local_mean) ** 2).sum(0)
+        row = torch.cat([local_mean, local_m2, xf.new_tensor([float(x.shape[0])])])
+        table = torch.zeros(size, 2 * c + 1, dtype=xf.dtype, device=x.device)
+        table = table.index_copy(0, torch.tensor([rank], device=x.device), row[None])
+        table = _AllReduceSum.apply(table)
+        means, m2s, counts = table[:, :c], table[:, c : 2 * c], table[:, 2 * c :]
+        count = counts.sum()
+        mean = (counts * means).sum(0) / count
+        var = (m2s.sum(0) + (counts * (means - mean) ** 2).sum(0)) / count
         if self.running_mean is not None and self.running_var is not None:
             with torch.no_grad():
                 momentum = 0.1 if self.momentum is None else self.momentum
