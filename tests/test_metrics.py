@@ -207,6 +207,13 @@ def test_reduce_without_distributed_is_a_no_op_and_guards_double_counting() -> N
     assert metric.total == 0
     metric.update(PRED_3, TARGET_3)
     assert metric.matrix.tolist() == MATRIX_3
+    parts = PartSegmentationIoU(PARTS, CATEGORIES)
+    parts.update(PART_PRED, PART_TARGET, PART_CATEGORY)
+    assert parts.reduce_().instance_miou == pytest.approx(INSTANCE_MIOU, abs=1e-12)
+    with pytest.raises(RuntimeError, match="double-counts"):
+        parts.reduce_()
+    with pytest.raises(RuntimeError, match="already reduced"):
+        parts.update(PART_PRED, PART_TARGET, PART_CATEGORY)
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
