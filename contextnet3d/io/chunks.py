@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from contextnet3d import DataFormatError
 from contextnet3d.io.atomic import write_atomically
 
 _KEY = "chunk_key"
@@ -120,3 +121,29 @@ def npy_shape(path: Path) -> tuple[int, ...] | None:
     except (OSError, ValueError, EOFError):
         return None
     return tuple(array.shape)
+
+
+def read_record(path: Path) -> dict[str, Any] | None:
+    """The JSON object a finished preparation leaves (``prepared.json``), or
+    None when it is missing or unreadable."""
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) else None
+
+
+def write_record(path: Path, record: dict[str, Any]) -> None:
+    text = json.dumps(record, indent=2) + "\n"
+    write_atomically(path, lambda p: p.write_text(text, encoding="utf-8"))
+
+
+def raise_failures(failures: Sequence[tuple[str, Exception]], shown: int = 10) -> None:
+    """Raises the shapes that failed as one error (a ``DataFormatError`` when
+    all failed on their data, else ``OSError``), the first ``shown`` listed."""
+    listing = "; ".join(str(error) for _, error in failures[:shown])
+    more = f"; ... and {len(failures) - shown} more" if len(failures) > shown else ""
+    message = f"{len(failures)} shapes failed (finished chunks are kept: fix them and rerun): {listing}{more}"
+    if all(isinstance(error, DataFormatError) for _, error in failures):
+        raise DataFormatError(message)
+    raise OSError(message)

@@ -11,9 +11,7 @@ inputs does nothing.
 
 from __future__ import annotations
 
-import json
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -24,7 +22,15 @@ from tqdm.auto import tqdm
 
 from contextnet3d import DataFormatError
 from contextnet3d.io import write_atomically
-from contextnet3d.io.chunks import ChunkStore, fingerprint, join_chunks, npy_shape
+from contextnet3d.io.chunks import (
+    ChunkStore,
+    fingerprint,
+    join_chunks,
+    npy_shape,
+    raise_failures,
+    read_record,
+    write_record,
+)
 from contextnet3d.modelnet40 import hdf5, meshes, resampled
 from contextnet3d.modelnet40.layout import SPLITS, Layout, Shape
 
@@ -133,17 +139,9 @@ def _shape_key(shape: Shape) -> list[Any]:
     return [shape.split, shape.shape_id, shape.label, shape.stamp]
 
 
-def _prepared(out: Path) -> dict[str, Any] | None:
-    try:
-        record = json.loads((out / PREPARED).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return record if isinstance(record, dict) else None
-
-
 def _complete(out: Path, key: str, counts: dict[str, int], num_points: int) -> bool:
     """Whether ``out`` holds a whole preparation made with ``key``."""
-    record = _prepared(out)
+    record = read_record(out / PREPARED)
     if record is None or record.get("key") != key or not (out / MANIFEST).is_file():
         return False
     return all(
@@ -151,15 +149,6 @@ def _complete(out: Path, key: str, counts: dict[str, int], num_points: int) -> b
         and npy_shape(out / labels_file(split)) == (counts[split],)
         for split in SPLITS
     )
-
-
-def _raise_failures(failures: Sequence[tuple[str, Exception]]) -> None:
-    listing = "; ".join(str(error) for _, error in failures[:SHOWN])
-    more = f"; ... and {len(failures) - SHOWN} more" if len(failures) > SHOWN else ""
-    message = f"{len(failures)} shapes failed (finished chunks are kept: fix them and rerun): {listing}{more}"
-    if all(isinstance(error, DataFormatError) for _, error in failures):
-        raise DataFormatError(message)
-    raise OSError(message)
 
 
 def prepare_modelnet40(
@@ -243,7 +232,7 @@ def prepare_modelnet40(
                     store.save(name, chunk_key, {"points": points, "labels": labels})
                     result.chunks_parsed += 1
     if failures:
-        _raise_failures(failures)
+        raise_failures(failures, SHOWN)
 
     # From here the old files are replaced one by one: without prepared.json
     # the folder reads as unfinished until the last is in place.
@@ -270,7 +259,7 @@ def prepare_modelnet40(
         "dataset": "modelnet40", "key": key, **parameters, "raw": os.fspath(raw_path.resolve()),
         "counts": counts, "num_classes": len(layout.shape_names),
     }  # fmt: skip
-    write_atomically(out_path / PREPARED, lambda p: p.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8"))
+    write_record(out_path / PREPARED, record)
     store.remove()
     return result
 
