@@ -12,7 +12,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from contextnet3d.cli import prepare_s3dis
+from contextnet3d.cli import prepare_modelnet40, prepare_s3dis, prepare_shapenet_part
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -25,6 +25,8 @@ def build_parser() -> argparse.ArgumentParser:
     prepare = commands.add_parser("prepare", help="prepare a dataset for training")
     datasets = prepare.add_subparsers(dest="dataset", required=True, metavar="DATASET")
     prepare_s3dis.register(datasets)
+    prepare_modelnet40.register(datasets)
+    prepare_shapenet_part.register(datasets)
     return parser
 
 

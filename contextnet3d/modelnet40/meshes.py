@@ -23,7 +23,7 @@ from contextnet3d.io import read_off
 from contextnet3d.io.chunks import file_stamp
 from contextnet3d.modelnet40.layout import SPLITS, Layout, Shape
 
-NAME = "ModelNet40 (the OFF meshes)"
+NAME = "ModelNet40's OFF mesh tree"
 #: Points sampled per mesh unless asked otherwise: as many as modelnet40_normal_resampled holds.
 DEFAULT_POINTS = 10_000
 
