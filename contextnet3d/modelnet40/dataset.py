@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -13,6 +12,7 @@ import numpy.typing as npt
 import polars as pl
 from torch.utils.data import Dataset
 
+from contextnet3d.io.chunks import read_record
 from contextnet3d.modelnet40.layout import SPLITS
 from contextnet3d.modelnet40.prepare import MANIFEST, PREPARED, SHAPE_NAMES, labels_file, points_file
 
@@ -86,7 +86,7 @@ class ModelNet40(Dataset[Item]):
         for name in (PREPARED, MANIFEST, SHAPE_NAMES, points_file(split), labels_file(split)):
             if not (self.folder / name).is_file():
                 raise _missing(self.folder, name)
-        record = json.loads((self.folder / PREPARED).read_text(encoding="utf-8"))
+        record = read_record(self.folder / PREPARED) or {}
         if record.get("dataset") != "modelnet40":
             raise ValueError(f"{self.folder} holds a prepared {record.get('dataset')!r} dataset, not modelnet40")
         names = (self.folder / SHAPE_NAMES).read_text(encoding="utf-8").splitlines()
