@@ -1,0 +1,1 @@
+"""Specifications of ShapeNet part preparation and its Dataset (contextnet3d.shapenet_part)."""
