@@ -74,7 +74,8 @@ class ChunkStore:
         def write(temporary: Path) -> None:
             # An open handle: given a path, np.savez would append ".npz" to the temporary's name.
             with temporary.open("wb") as handle:
-                np.savez(handle, **arrays, **{_KEY: np.array(key)})
+                members: dict[str, Any] = {**arrays, _KEY: np.array(key)}
+                np.savez(handle, **members)
 
         write_atomically(self.path(name), write)
 

@@ -76,7 +76,8 @@ def read_categories(path: Path) -> dict[str, str]:
         name, synset = fields
         if name not in CATEGORY_PARTS:
             raise DataFormatError(
-                f"{path}, line {number}: {name!r} is not one of ShapeNet part's 16 categories ({', '.join(CATEGORIES)})"
+                f"{path}, line {number}: {name!r} is not one of ShapeNet part's 16 categories "
+                f"({', '.join(CATEGORIES)})"
             )
         if synset in names:
             raise DataFormatError(f"{path}, line {number}: synset {synset} is listed twice")
@@ -131,11 +132,14 @@ def find_shapes(root: Path) -> tuple[dict[str, list[PartShape]], list[tuple[Any,
                 continue
             category = category_of[synset]
             shapes[split].append(
-                PartShape(split, synset, category, CATEGORIES.index(category), shape_id, path, tuple(file_stamp(path)))
+                PartShape(
+                    split, synset, category, CATEGORIES.index(category), shape_id, path, tuple(file_stamp(path))
+                )
             )
     if problems:
         more = f"; ... and {len(problems) - SHOWN} more" if len(problems) > SHOWN else ""
-        raise DataFormatError(f"{len(problems)} problems in {NAME}'s split lists: " + "; ".join(problems[:SHOWN]) + more)
+        listing = "; ".join(problems[:SHOWN])
+        raise DataFormatError(f"{len(problems)} problems in {NAME}'s split lists: {listing}{more}")
     return shapes, [tuple(file_stamp(category_path)), *(tuple(file_stamp(p)) for p in lists)]
 
 
