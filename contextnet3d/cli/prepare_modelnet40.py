@@ -43,6 +43,8 @@ def register(datasets: Any) -> None:
         "or sampled per mesh with --from-meshes (default 10000)",
     )  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the mesh sampling (default 0)")
+    p.add_argument("--workers", type=_positive, default=1,
+                   help="processes reading or sampling shapes at once (default 1; the result does not depend on it)")  # fmt: skip
     p.add_argument("--threads", type=int, help="worker threads of the sampling (default: every core)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
@@ -56,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
             set_num_threads(args.threads)
         result = prepare_modelnet40(
             args.raw, args.out, num_points=args.points, source="meshes" if args.from_meshes else "auto",
-            seed=args.seed, progress=not args.quiet,
+            seed=args.seed, workers=args.workers, progress=not args.quiet,
         )  # fmt: skip
     except DataFormatError as error:
         print(f"error: {error}", file=sys.stderr)

@@ -151,5 +151,6 @@ def find_hdf5(root: Path, num_points: int | None = None) -> Layout:
                 Shape(split, shape_id, shape_names[label], label, [*stamp, row], reader(path, row, keep))
             )
     return Layout(
-        source="hdf5", root=root, shape_names=shape_names, shapes=shapes, num_points=keep, stamps=stamps
+        source="hdf5", root=root, shape_names=shape_names, shapes=shapes, num_points=keep, stamps=stamps,
+        parallel=False,  # one file's arrays are cached in this process, and reading them is quick
     )

@@ -31,7 +31,9 @@ class Shape:
         label: the class's index in the layout's class names.
         stamp: what tells a rerun whether its input changed (see
             :func:`contextnet3d.io.chunks.file_stamp`).
-        read: returns its points, float32 (num_points, 6): xyz and normal.
+        read: returns its points, float32 (num_points, 6): xyz and normal;
+            picklable (a ``functools.partial``) where the layout's
+            ``parallel`` says so.
     """
 
     split: str
@@ -54,6 +56,7 @@ class Layout:
         num_points: points kept per shape.
         stamps: stamps of the files every shape depends on (name and split lists).
         parameters: what else the points depend on (the sampling seed of meshes).
+        parallel: whether the shapes' readers can run in worker processes.
     """
 
     source: Source
@@ -63,6 +66,7 @@ class Layout:
     num_points: int
     stamps: list[list[Any]]
     parameters: dict[str, Any] = field(default_factory=dict)
+    parallel: bool = True
 
 
 def read_name_list(path: Path, what: str) -> list[tuple[int, str]]:

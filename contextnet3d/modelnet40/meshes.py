@@ -10,8 +10,8 @@ file name: the same mesh gets the same points whatever else is in the tree.
 
 from __future__ import annotations
 
+import functools
 import zlib
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -50,10 +50,6 @@ def sample_mesh(mesh: Path, num_points: int, seed: int) -> npt.NDArray[np.float3
         text = str(error)
         raise DataFormatError(text if text.startswith(str(mesh)) else f"{mesh}: {text}") from None
     return np.hstack([xyz, normals]).astype(np.float32)
-
-
-def _reader(mesh: Path, num_points: int, seed: int) -> Callable[[], npt.NDArray[np.float32]]:
-    return lambda: sample_mesh(mesh, num_points, seed)
 
 
 def find_meshes(root: Path, num_points: int | None = None, seed: int = 0) -> Layout:
@@ -97,7 +93,7 @@ def find_meshes(root: Path, num_points: int | None = None, seed: int = 0) -> Lay
             shapes[split].append(
                 Shape(
                     split, mesh.stem, class_name, label_of[class_name], file_stamp(mesh),
-                    _reader(mesh, num_points, seed),
+                    functools.partial(sample_mesh, mesh, num_points, seed),
                 )  # fmt: skip
             )
     return Layout(

@@ -11,16 +11,20 @@ inputs does nothing.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 import polars as pl
 from tqdm.auto import tqdm
 
-from contextnet3d import DataFormatError
+from contextnet3d import DataFormatError, set_num_threads
 from contextnet3d.io import write_atomically
 from contextnet3d.io.chunks import (
     ChunkStore,
@@ -139,6 +143,23 @@ def _shape_key(shape: Shape) -> list[Any]:
     return [shape.split, shape.shape_id, shape.label, shape.stamp]
 
 
+def _read(read: Callable[[], npt.NDArray[np.float32]]) -> tuple[Any, str | None]:
+    """Runs one shape's reader: (points, None), or (None, error kind) with the
+    message as the first item. Errors travel as text so that a worker process
+    returns them whatever the exception class."""
+    try:
+        return read(), None
+    except DataFormatError as error:
+        return str(error), "data"
+    except OSError as error:
+        return str(error), "io"
+
+
+def _worker_init() -> None:
+    # The processes already share the cores: one kernel thread each.
+    set_num_threads(1)
+
+
 def _complete(out: Path, key: str, counts: dict[str, int], num_points: int) -> bool:
     """Whether ``out`` holds a whole preparation made with ``key``."""
     record = read_record(out / PREPARED)
@@ -158,6 +179,7 @@ def prepare_modelnet40(
     num_points: int | None = None,
     source: SourceChoice = "auto",
     seed: int = 0,
+    workers: int = 1,
     progress: bool = True,
 ) -> ModelNet40Preparation:
     """Parses a ModelNet40 source once into ``out`` (see the module docstring
@@ -172,6 +194,9 @@ def prepare_modelnet40(
             the point files, the first ``num_points`` are kept.
         source: the layout of ``raw``; ``"auto"`` tells it from its files.
         seed: the sampling seed of meshes (ignored for the point layouts).
+        workers: processes parsing or sampling shapes at once (meshes and the
+            resampled text files; HDF5 files are read in this process). The
+            result does not depend on it.
         progress: show a tqdm progress bar.
 
     Returns:
@@ -205,8 +230,19 @@ def prepare_modelnet40(
     store = ChunkStore(out_path / PARTIAL)
     chunk_names: dict[str, list[str]] = {split: [] for split in SPLITS}
     failures: list[tuple[str, Exception]] = []
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    pool = None
+    if workers > 1 and layout.parallel:
+        # spawn, not fork: a forked child would inherit the Rust thread pool's state without its threads.
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init)
+    run_all: Callable[[list[Shape]], Iterable[tuple[Any, str | None]]] = (
+        (lambda chunk: map(_read, [s.read for s in chunk]))
+        if pool is None
+        else (lambda chunk: pool.map(_read, [s.read for s in chunk], chunksize=4))
+    )
     bar = tqdm(total=len(shapes), unit="shape", desc=f"modelnet40 {layout.source}", disable=not progress)
-    with bar:
+    try:
         for split in SPLITS:
             split_shapes = layout.shapes[split]
             for start in range(0, len(split_shapes), CHUNK):
@@ -220,17 +256,22 @@ def prepare_modelnet40(
                     continue
                 points = np.empty((len(chunk), layout.num_points, 6), dtype=np.float32)
                 failed = False
-                for i, shape in enumerate(chunk):
-                    try:
-                        points[i] = shape.read()
-                    except (DataFormatError, OSError) as error:
-                        failures.append((shape.shape_id, error))
+                for i, (shape, (value, error)) in enumerate(zip(chunk, run_all(chunk))):
+                    if error is None:
+                        points[i] = value
+                    else:
+                        kind = DataFormatError if error == "data" else OSError
+                        failures.append((shape.shape_id, kind(value)))
                         failed = True
                     bar.update(1)
                 if not failed:
                     labels = np.array([s.label for s in chunk], dtype=np.int64)
                     store.save(name, chunk_key, {"points": points, "labels": labels})
                     result.chunks_parsed += 1
+    finally:
+        bar.close()
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     if failures:
         raise_failures(failures, SHOWN)
 

@@ -5,8 +5,8 @@ a shape's class is its id without the trailing ``_NNNN``."""
 
 from __future__ import annotations
 
+import functools
 import re
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -37,11 +37,9 @@ def expect(root: Path, name: str) -> Path:
     return path
 
 
-def _reader(path: Path, num_points: int) -> Callable[[], npt.NDArray[np.float32]]:
-    def read() -> npt.NDArray[np.float32]:
-        return check_points(path, read_numeric_lines(path, 6, delimiter=",", max_rows=num_points), num_points)
-
-    return read
+def read_shape(path: Path, num_points: int) -> npt.NDArray[np.float32]:
+    """The first ``num_points`` points of a shape file, float32 (num_points, 6)."""
+    return check_points(path, read_numeric_lines(path, 6, delimiter=",", max_rows=num_points), num_points)
 
 
 def find_resampled(root: Path, num_points: int | None = None) -> Layout:
@@ -84,7 +82,10 @@ def find_resampled(root: Path, num_points: int | None = None) -> Layout:
                 problems.append(f"{where} lists {shape_id}, but {path} does not exist")
                 continue
             shapes[split].append(
-                Shape(split, shape_id, class_name, label_of[class_name], file_stamp(path), _reader(path, num_points))
+                Shape(
+                    split, shape_id, class_name, label_of[class_name], file_stamp(path),
+                    functools.partial(read_shape, path, num_points),
+                )  # fmt: skip
             )
     if problems:
         more = f"; ... and {len(problems) - SHOWN} more" if len(problems) > SHOWN else ""

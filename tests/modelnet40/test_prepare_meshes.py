@@ -157,3 +157,17 @@ def test_real_meshes_are_sampled_on_their_faces(tmp_path):
         assert (points[:, :3] <= vertices.max(axis=0) + 1e-3 * scale).all()
         np.testing.assert_allclose(np.linalg.norm(points[:, 3:], axis=1), 1, atol=1e-5)
         assert point_on_its_face(points, vertices, faces, scale).all()
+
+
+@pytest.mark.slow
+def test_worker_processes_give_the_same_arrays_and_errors(tmp_path):
+    for rel in ["box/train/box_0001.off", "box/train/box_0002.off", "box/test/box_0003.off"]:
+        write_cube(tmp_path / "ModelNet40" / rel)
+    run(tmp_path / "ModelNet40", tmp_path / "one", num_points=40)
+    run(tmp_path / "ModelNet40", tmp_path / "two", num_points=40, workers=2)
+    for name in ("train_points.npy", "test_points.npy", "train_labels.npy"):
+        np.testing.assert_array_equal(np.load(tmp_path / "one" / name), np.load(tmp_path / "two" / name))
+    broken = tmp_path / "ModelNet40" / "box" / "test" / "box_0003.off"
+    broken.write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 x 0\n3 0 1 2\n")
+    with pytest.raises(DataFormatError, match=rf"{broken}, line 5: a vertex needs 3 coordinates"):
+        run(tmp_path / "ModelNet40", tmp_path / "three", num_points=40, workers=2)

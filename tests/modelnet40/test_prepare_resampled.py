@@ -177,3 +177,14 @@ def test_the_raw_files_are_only_read(small_resampled, tmp_path):
     before = {p: p.read_bytes() for p in small_resampled.rglob("*") if p.is_file()}
     run(small_resampled, tmp_path / "out")
     assert {p: p.read_bytes() for p in small_resampled.rglob("*") if p.is_file()} == before
+
+
+def test_the_readers_can_be_sent_to_worker_processes(small_resampled):
+    import pickle
+
+    from contextnet3d.modelnet40 import find_layout
+
+    layout = find_layout(small_resampled, num_points=20)
+    assert layout.parallel
+    shape = layout.shapes["test"][1]
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(shape.read))(), shape.read())
