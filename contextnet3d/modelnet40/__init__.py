@@ -6,9 +6,26 @@
   resumable, atomic writes (``contextnet3d prepare modelnet40``);
 - :class:`ModelNet40` serves a prepared split: the first ``num_points``
   points of each shape in the unit sphere, with or without normals.
+
+The Dataset is imported on first use: preparing (and its worker processes)
+does not load torch.
 """
 
-from contextnet3d.modelnet40.dataset import ModelNet40, unit_sphere
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 from contextnet3d.modelnet40.prepare import ModelNet40Preparation, find_layout, prepare_modelnet40
 
+if TYPE_CHECKING:
+    from contextnet3d.modelnet40.dataset import ModelNet40, unit_sphere
+
 __all__ = ["ModelNet40", "ModelNet40Preparation", "find_layout", "prepare_modelnet40", "unit_sphere"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in ("ModelNet40", "unit_sphere"):
+        from contextnet3d.modelnet40 import dataset
+
+        return getattr(dataset, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
