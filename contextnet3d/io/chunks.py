@@ -144,7 +144,8 @@ def raise_failures(failures: Sequence[tuple[str, Exception]], shown: int = 10) -
     all failed on their data, else ``OSError``), the first ``shown`` listed."""
     listing = "; ".join(str(error) for _, error in failures[:shown])
     more = f"; ... and {len(failures) - shown} more" if len(failures) > shown else ""
-    message = f"{len(failures)} shapes failed (finished chunks are kept: fix them and rerun): {listing}{more}"
+    shapes = "1 shape" if len(failures) == 1 else f"{len(failures)} shapes"
+    message = f"{shapes} failed (finished chunks are kept: fix them and rerun): {listing}{more}"
     if all(isinstance(error, DataFormatError) for _, error in failures):
         raise DataFormatError(message)
     raise OSError(message)

@@ -160,7 +160,7 @@ def test_an_interrupted_run_keeps_its_finished_chunks(small_resampled, tmp_path,
     good = bad.read_text()
     bad.write_text("1,2,3\n")
     out = tmp_path / "out"
-    with pytest.raises(DataFormatError, match=r"1 shapes failed \(finished chunks are kept"):
+    with pytest.raises(DataFormatError, match=r"1 shape failed \(finished chunks are kept"):
         run(small_resampled, out)
     assert not (out / "prepared.json").exists()
     assert sorted(p.name for p in (out / ".partial").iterdir()) == ["train-00000.npz", "train-00001.npz"]

@@ -97,8 +97,9 @@ def test_a_part_outside_its_category_names_file_and_line(small_tree, tmp_path, p
     path = small_tree / SYNSETS["Cap"] / "c2.txt"  # Cap: parts 6-7
     lines = path.read_text().splitlines()
     lines[6] = " ".join(lines[6].split()[:6] + [part])
+    lines.insert(2, "")  # a blank line: the line named is the editor's (8), not the data row (7)
     path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(DataFormatError, match=rf"{path}, line 7: part {why} is not one of Cap's parts \(6-7\)"):
+    with pytest.raises(DataFormatError, match=rf"{path}, line 8: part {why} is not one of Cap's parts \(6-7\)"):
         prepare_shapenet_part(small_tree, tmp_path / "out", progress=False)
 
 
@@ -126,7 +127,7 @@ def test_an_interrupted_run_keeps_its_finished_chunks(small_tree, tmp_path, monk
     good = bad.read_text()
     bad.write_text("1 2 3 4 5 6 9\n")  # Airplane's parts are 0-3
     out = tmp_path / "out"
-    with pytest.raises(DataFormatError, match=r"1 shapes failed .*a2.txt, line 1: part 9 is not one of Airplane's"):
+    with pytest.raises(DataFormatError, match=r"1 shape failed .*a2.txt, line 1: part 9 is not one of Airplane's"):
         prepare_shapenet_part(small_tree, out, progress=False)
     bad.write_text(good)
     result = prepare_shapenet_part(small_tree, out, progress=False)
