@@ -119,8 +119,6 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
-    import torch
-
     from contextnet3d.metrics import format_table, write_results
     from contextnet3d.train.checkpoints import load_checkpoint
     from contextnet3d.train.config import config_from_dict
@@ -136,7 +134,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         model = task.build_model().to(device)
         model.load_state_dict(state["model"])
         batch = args.batch_size or max(1, config.optim.batch_size // state["world_size"])
-        summary, _ = score(
+        summary, metric = score(
             task, model, task.dataset("val"), device=device,
             precision=resolve_precision(config.run.precision, device), batch_size=batch,
             workers=config.data.workers, seed=config.run.seed, progress=_progress(args),
@@ -144,20 +142,11 @@ def run_evaluate(args: argparse.Namespace) -> int:
         path = Path(state["path"])
         results = {"checkpoint": str(path), "step": state["step"], "task": config.task, **summary}
         write_results(results_stem(path, "test"), results)
-        print(_table(task, summary))
+        values = task.table_values(metric)
+        print(format_table(config.model.name, values, list(values)))
         return 0
 
-    del torch
     return _guard(work)
-
-
-def _table(task: Any, summary: dict[str, Any]) -> str:
-    from contextnet3d.metrics import format_table
-
-    per_class = summary.get("per_class_iou") or summary.get("per_category_miou") or summary.get("per_class_accuracy")
-    head = {k: v for k, v in summary.items() if isinstance(v, float)}
-    values = {**head, **(per_class or {})}
-    return format_table(task.config.model.name, values, list(values))
 
 
 def run_cv(args: argparse.Namespace) -> int:
@@ -170,8 +159,8 @@ def run_cv(args: argparse.Namespace) -> int:
                                 progress=_progress(args))  # fmt: skip
         write_results(args.out / "cv", result["pooled"])
         pooled = result["pooled"]
-        values = {"miou": pooled["miou"], "overall_accuracy": pooled["overall_accuracy"],
-                  "mean_class_accuracy": pooled["mean_class_accuracy"], **pooled["iou"]}  # fmt: skip
+        values = {"mIoU": pooled["miou"], "OA": pooled["overall_accuracy"],
+                  "mAcc": pooled["mean_class_accuracy"], **pooled["iou"]}  # fmt: skip
         print(format_table(f"{len(folds)}-fold", values, list(values)))
         return 0
 

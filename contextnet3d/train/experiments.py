@@ -16,6 +16,7 @@ from contextnet3d.metrics import ConfusionMatrix
 from contextnet3d.models.config import PRESETS
 from contextnet3d.train.config import ConfigError, TrainConfig, load_config
 from contextnet3d.train.loop import Trainer
+from contextnet3d.train.tasks import json_number
 
 #: The rows of the paper's ablation table (Table 4, S3DIS Area 6): which of the three
 #: components are on, in the paper's order.
@@ -81,10 +82,10 @@ def cross_validate(
 
     pooled_summary = {
         "folds": list(folds),
-        "miou": float(pooled.miou),
-        "overall_accuracy": float(pooled.overall_accuracy),
-        "mean_class_accuracy": float(pooled.mean_class_accuracy),
-        "iou": {name: float(v) for name, v in zip(CLASSES, pooled.iou)},
+        "miou": json_number(pooled.miou),
+        "overall_accuracy": json_number(pooled.overall_accuracy),
+        "mean_class_accuracy": json_number(pooled.mean_class_accuracy),
+        "iou": {name: json_number(v) for name, v in zip(CLASSES, pooled.iou)},
         "confusion": pooled.matrix.cpu().tolist(),
     }
     return {"folds": per_fold, "pooled": pooled_summary}

@@ -109,6 +109,10 @@ class Task(ABC):
     def summarize(self, metric: Any) -> dict[str, Any]:
         """Plain numbers: the main metric and the per-class table."""
 
+    def table_values(self, metric: Any) -> dict[str, float]:
+        """The columns of the paper's one-row table (``metrics.format_table``)."""
+        return metric.table_values(self.class_names)  # type: ignore[no-any-return]
+
     def model_record(self) -> dict[str, Any]:
         """What a checkpoint records about the network's input and output, so that
         inference can check a scene against it."""
@@ -124,7 +128,7 @@ class Task(ABC):
         }
 
 
-def _number(value: float) -> float | None:
+def json_number(value: float) -> float | None:
     """A float for JSON: None where the metric is undefined (NaN)."""
     value = float(value)
     return None if math.isnan(value) else value
@@ -133,10 +137,10 @@ def _number(value: float) -> float | None:
 def _confusion_summary(metric: ConfusionMatrix, names: list[str]) -> dict[str, Any]:
     iou = metric.iou
     return {
-        "miou": _number(metric.miou),
-        "overall_accuracy": _number(metric.overall_accuracy),
-        "mean_class_accuracy": _number(metric.mean_class_accuracy),
-        "per_class_iou": {name: _number(v) for name, v in zip(names, iou)},
+        "miou": json_number(metric.miou),
+        "overall_accuracy": json_number(metric.overall_accuracy),
+        "mean_class_accuracy": json_number(metric.mean_class_accuracy),
+        "per_class_iou": {name: json_number(v) for name, v in zip(names, iou)},
         # The counts themselves, so folds and runs can be pooled later.
         "confusion": metric.matrix.cpu().tolist(),
     }
@@ -179,10 +183,15 @@ class Classification(Task):
     def new_metric(self, device: torch.device) -> ConfusionMatrix:
         return ConfusionMatrix(len(self.class_names), device=device)
 
+    def table_values(self, metric: ConfusionMatrix) -> dict[str, float]:
+        # ModelNet40 tables report accuracy, overall and per class, not IoU.
+        per_class = dict(zip(self.class_names, (float(v) for v in metric.class_accuracy)))
+        return {"OA": metric.overall_accuracy, "mAcc": metric.mean_class_accuracy, **per_class}
+
     def summarize(self, metric: ConfusionMatrix) -> dict[str, Any]:
         out = _confusion_summary(metric, self.class_names)
         out.pop("per_class_iou")
-        out["per_class_accuracy"] = {n: _number(v) for n, v in zip(self.class_names, metric.class_accuracy)}
+        out["per_class_accuracy"] = {n: json_number(v) for n, v in zip(self.class_names, metric.class_accuracy)}
         return out
 
 
@@ -256,11 +265,14 @@ class PartSegmentation(Task):
     def update_metric(self, metric: Any, logits: Tensor, batch: dict[str, Tensor]) -> None:
         metric.update(self.predict(logits, batch), batch["labels"], batch["category"].reshape(-1))
 
+    def table_values(self, metric: PartSegmentationIoU) -> dict[str, float]:
+        return metric.table_values()
+
     def summarize(self, metric: PartSegmentationIoU) -> dict[str, Any]:
         return {
             "instance_miou": float(metric.instance_miou),
             "class_miou": float(metric.class_miou),
-            "per_category_miou": {k: _number(v) for k, v in metric.per_category.items()},
+            "per_category_miou": {k: json_number(v) for k, v in metric.per_category.items()},
         }
 
 
