@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -65,7 +65,7 @@ class Resample:
     plus evenly spread copies when there are too few)."""
 
     num_points: int
-    mode: str = "no-replacement"
+    mode: Literal["no-replacement", "pointnet"] = "no-replacement"
 
     def __call__(self, sample: Sample, rng: np.random.Generator) -> Sample:
         n = len(sample["points"])

@@ -10,6 +10,7 @@ module in ``configs/``.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -256,7 +257,7 @@ def _source(name_or_path: str | Path) -> Path:
     return shipped
 
 
-def load_config(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> TrainConfig:
+def load_config(name_or_path: str | Path, overrides: Sequence[str] = ()) -> TrainConfig:
     """A shipped config by name (``paper_cls``...) or a YAML file, with
     ``key=value`` overrides (``optim.lr=0.002``, ``model.options.local_cues=false``).
 

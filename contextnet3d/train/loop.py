@@ -366,7 +366,7 @@ class Trainer:
                 record: dict[str, Any] = {
                     "epoch": p.epoch + 1,
                     "step": p.step,
-                    "train_loss": float(totals[0] / max(totals[1], 1)),
+                    "train_loss": float(totals[0]) / max(float(totals[1]), 1.0),
                     "lr": self.scheduler.get_last_lr()[0],
                 }
                 if last_epoch or (p.epoch + 1) % c.run.eval_every == 0:
