@@ -108,7 +108,8 @@ def run_train(args: argparse.Namespace) -> int:
             config = load_config(args.out / "config.yaml")
         else:
             config = load_config(args.config, args.overrides)
-        trainer = Trainer(config, args.data, args.out, resume=args.resume, progress=_progress(args))
+        trainer = Trainer(config, args.data, args.out, resume=args.resume, progress=_progress(args),
+                          report=None if args.quiet else print)  # fmt: skip
         summary = trainer.fit()
         if trainer.world.is_main:
             main = trainer.task.main_metric

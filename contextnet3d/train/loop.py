@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -102,14 +103,16 @@ class Trainer:
         run_dir: the run folder (created; must be new unless ``resume``).
         resume: continue from ``run_dir/checkpoints/last.pt``.
         progress: tqdm bars (on rank 0 only).
+        report: called on rank 0 with one line per epoch (loss, main metric, time),
+            e.g. ``print``: what a log without progress bars shows.
     """
 
     def __init__(
         self, config: TrainConfig, data_dir: str | Path, run_dir: str | Path, *,
-        resume: bool = False, progress: bool = True,
+        resume: bool = False, progress: bool = True, report: Callable[[str], None] | None = None,
     ) -> None:  # fmt: skip
         self.config, self.data_dir, self.run_dir = config, Path(data_dir), Path(run_dir)
-        self.resume, self.progress = resume, progress
+        self.resume, self.progress, self.report = resume, progress, report
         r = config.run
         self.device = resolve_device(r.device)
         self.world = init_world(self.device)
@@ -384,6 +387,8 @@ class Trainer:
                 self._save(best=improved)
                 if world.is_main:
                     self._log_epoch(record, writer)
+                    if self.report is not None:
+                        self.report(self._epoch_line(record))
             if summary is None:
                 summary = self._validate()
             if world.is_main:
@@ -402,6 +407,13 @@ class Trainer:
         (a killed run may have logged an epoch whose checkpoint never landed)."""
         lines = "".join(json.dumps(r) + "\n" for r in self.position.history)
         write_atomically(self.run_dir / "metrics.jsonl", lambda f: f.write_text(lines))
+
+    def _epoch_line(self, record: dict[str, Any]) -> str:
+        line = f"epoch {record['epoch']}/{self.config.optim.epochs} step {record['step']}: loss {record['train_loss']:.4f}"
+        score_now = record.get("val", {}).get(self.task.main_metric)
+        if score_now is not None:
+            line += f", {self.task.main_metric} {score_now:.4f}"
+        return line + f" ({record['seconds']:.1f} s)"
 
     def _log_epoch(self, record: dict[str, Any], writer: Any) -> None:
         with (self.run_dir / "metrics.jsonl").open("a") as f:
