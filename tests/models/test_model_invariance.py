@@ -55,6 +55,26 @@ def test_output_independent_of_input_order_after_kd_order(name: str) -> None:
     torch.testing.assert_close(a_orig, b_orig, rtol=1e-5, atol=1e-6)
 
 
+def test_a_shuffled_millimetre_cloud_gives_the_same_sequence_and_logits() -> None:
+    """On S3DIS's millimetre precision points tie on every axis; the k-d rule breaks
+    those ties by the other coordinates, not by the input index, so a shuffled copy
+    of the cloud is put in the same point sequence and the network (seeded, eval mode)
+    gives the same logits, exactly: the same values reach the same operations."""
+    model = eval_model("tiny_cls")
+    rng = np.random.default_rng(7)
+    n = 1024
+    cloud = np.round(rng.random((n, 3)) * [1.0, 1.0, 0.3], 3).astype(np.float32)
+    assert len(np.unique(cloud[:, 2])) < n // 2, "the cloud should tie on z"
+    shuffled = cloud[rng.permutation(n)]
+    a = cloud[kd_order(cloud)]
+    b = shuffled[kd_order(shuffled)]
+    np.testing.assert_array_equal(a, b)
+    with torch.no_grad():
+        logits_a = model(torch.from_numpy(a)[None])
+        logits_b = model(torch.from_numpy(b)[None])
+    torch.testing.assert_close(logits_a, logits_b, rtol=0, atol=0)
+
+
 @pytest.mark.parametrize("name", ["tiny_cls", "tiny_semseg", "paper_cls"])
 def test_invariant_to_every_tree_automorphism(name: str) -> None:
     """Max-pools are symmetric, the non-local response is permutation-equivariant over

@@ -14,8 +14,9 @@ import contextnet3d as c3
 
 def reference_kd_order(points: np.ndarray) -> np.ndarray:
     """The rule, slowly: at each node split on the axis of largest float32
-    extent (lowest on ties), order by (coordinate, original index), first half
-    left, recurse to single points."""
+    extent (lowest on ties), order by (coordinate on that axis, then the other
+    two coordinates in axis order, then original index), first half left,
+    recurse to single points."""
     points = np.asarray(points, dtype=np.float32)
 
     def order(node: np.ndarray) -> list[int]:
@@ -24,11 +25,18 @@ def reference_kd_order(points: np.ndarray) -> np.ndarray:
         sub = points[node]
         extent = sub.max(axis=0) - sub.min(axis=0)
         axis = int(np.flatnonzero(extent == extent.max())[0])
-        ranked = node[np.lexsort((node, sub[:, axis]))]
+        first, second = (a for a in range(3) if a != axis)
+        # np.lexsort sorts by its last key first.
+        ranked = node[np.lexsort((node, sub[:, second], sub[:, first], sub[:, axis]))]
         half = len(node) // 2
         return order(ranked[:half]) + order(ranked[half:])
 
     return np.array(order(np.arange(len(points))), dtype=np.int64)
+
+
+def rule_key(point: np.ndarray, index: int, axis: int) -> tuple[float, float, float, int]:
+    first, second = (a for a in range(3) if a != axis)
+    return (float(point[axis]), float(point[first]), float(point[second]), int(index))
 
 
 def assert_nodes_follow_the_rule(points: np.ndarray, order: np.ndarray) -> None:
@@ -41,10 +49,16 @@ def assert_nodes_follow_the_rule(points: np.ndarray, order: np.ndarray) -> None:
             extent = node.max(axis=0) - node.min(axis=0)
             axis = int(np.argmax(extent))
             half = size // 2
-            left = sorted(zip(node[:half, axis], idx[:half]))[-1]
-            right = sorted(zip(node[half:, axis], idx[half:]))[0]
+            left = max(rule_key(p, i, axis) for p, i in zip(node[:half], idx[:half]))
+            right = min(rule_key(p, i, axis) for p, i in zip(node[half:], idx[half:]))
             assert left < right, f"node of {size} at {start} is not split on axis {axis}"
         size //= 2
+
+
+def millimetre_cloud(rng: np.random.Generator, n: int) -> np.ndarray:
+    """n points of a 1 m x 1 m x 0.3 m block rounded to millimetres, S3DIS's
+    precision: many points share a coordinate on every axis."""
+    return (np.round(rng.random((n, 3)) * [1.0, 1.0, 0.3], 3)).astype(np.float32)
 
 
 @pytest.fixture
@@ -62,6 +76,47 @@ def test_grid_cloud_with_many_ties_matches_the_reference(rng):
     order = c3.kd_order(points)
     np.testing.assert_array_equal(order, reference_kd_order(points))
     assert_nodes_follow_the_rule(points, order)
+
+
+def test_millimetre_cloud_matches_the_reference(rng):
+    points = millimetre_cloud(rng, 1024)
+    order = c3.kd_order(points)
+    np.testing.assert_array_equal(order, reference_kd_order(points))
+    assert_nodes_follow_the_rule(points, order)
+
+
+@pytest.mark.parametrize(
+    ("points", "expected"),
+    [
+        # Split on x; 0 and 1 tie on x, y puts 1 first; 2 and 3 tie on x and y, z decides.
+        ([[0, 0.5, 0], [0, 0.1, 0], [2, 0.3, 0.2], [2, 0.3, 0.1]], [1, 0, 3, 2]),
+        # Split on y; 0, 1, 2 tie on y: x decides which two go left.
+        ([[0.3, 0, 0], [0.1, 0, 0], [0.2, 0, 0], [0, 5, 0]], [1, 2, 0, 3]),
+        # Split on z; 0, 1, 2 tie on z: x before y, so 2 (lowest x, highest y) goes
+        # left with 1, and 0 (tied with 1 on x, higher y) goes right.
+        ([[0.1, 0.5, 0], [0.1, 0.2, 0], [0, 0.9, 0], [0, 0, 5]], [1, 2, 0, 3]),
+    ],
+)
+def test_ties_on_the_split_axis_fall_to_the_other_coordinates(points, expected):
+    points = np.array(points, np.float32)
+    assert reference_kd_order(points).tolist() == expected
+    assert c3.kd_order(points).tolist() == expected
+
+
+@pytest.mark.parametrize("make", ["millimetre", "grid", "repeats"])
+def test_a_shuffled_cloud_gives_the_same_point_sequence(rng, make):
+    """The order is a function of the point set: shuffling the input changes
+    which index each point has, not the sequence of points (exact repeats are
+    interchangeable, so comparing points, not indices, is the claim)."""
+    if make == "millimetre":
+        points = millimetre_cloud(rng, 4096)
+    elif make == "grid":
+        points = (rng.integers(0, 4, size=(512, 3)) * 0.5).astype(np.float32)
+    else:
+        points = rng.random((60, 3), dtype=np.float32)[rng.integers(0, 60, size=256)]
+    for _ in range(3):
+        shuffled = points[rng.permutation(len(points))]
+        np.testing.assert_array_equal(shuffled[c3.kd_order(shuffled)], points[c3.kd_order(points)])
 
 
 def test_duplicated_points_split_into_exact_halves(rng):
@@ -126,6 +181,11 @@ def test_order_is_deterministic_across_thread_counts(rng):
         (np.zeros((0, 3), np.float32), r"at least one point, got 0"),
         (np.array([[0, 0, np.nan], [1, 1, 1]], np.float32), r"non-finite value \(NaN\) at index \[0, 2\]"),
         (np.array([[[0, 0, 0], [np.inf, 1, 1]]], np.float64), r"non-finite value \(inf\) at index \[0, 1, 0\]"),
+        (
+            np.array([[0, 0, 0], [1, 1e300, 1]], np.float64),
+            r"points\[1, 1\] = 1e300 is beyond float32's range \(largest magnitude 3.4028235e38\)",
+        ),
+        (np.array([[0, 0, -4e38], [1, 1, 1]], np.float64), r"points\[0, 2\] = -4e38 is beyond float32's range"),
     ],
 )
 def test_bad_points_get_a_value_error_that_says_what_arrived(points, message):

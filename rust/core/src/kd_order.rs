@@ -2,26 +2,33 @@
 //!
 //! A cloud of N = 2^D points is permuted so that every aligned run of 2^k
 //! points is one node of a balanced k-d tree: the network then reads a level
-//! of the tree as a reshape. The rule is exact so that every run and machine
-//! gives the same order:
+//! of the tree as a reshape. The rule (reference-semantics.md, "k-d
+//! ordering") is exact so that every run and machine gives the same order:
 //!
 //! * the split axis of a node is the axis of largest extent (max - min, in
 //!   f32) over its points, the lowest axis on ties;
-//! * its points are ordered by (coordinate on that axis, original index) and
-//!   the first half is the left child;
+//! * its points are ordered by (coordinate on that axis, then the other two
+//!   coordinates in axis order, then original index) and the first half is
+//!   the left child;
 //! * recursion goes down to single points.
 //!
-//! Duplicated points still split into exact halves because the original index
-//! breaks every tie.
+//! Breaking ties by the other coordinates before the index makes the order a
+//! function of the point set: a shuffled copy of a cloud gets the same point
+//! sequence, except among exactly repeated points (which are interchangeable).
+//! S3DIS's millimetre coordinates tie on one axis all the time, so this is
+//! what makes the network's output independent of the input order. Duplicated
+//! points still split into exact halves because the original index breaks
+//! every remaining tie.
 
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::parallel;
+use crate::{memory, parallel};
 
 /// Maps an f32 to a u32 whose unsigned order is the float's numeric order.
 /// -0.0 is folded onto +0.0 first: the two are equal coordinates, so the
-/// original index must decide between them, as for any other tie.
+/// next key (another coordinate, or the original index) must decide between
+/// them, as for any other tie.
 #[inline]
 fn sortable_bits(x: f32) -> u32 {
     let bits = (x + 0.0).to_bits();
@@ -32,40 +39,70 @@ fn sortable_bits(x: f32) -> u32 {
     }
 }
 
-/// Reusable buffers for ordering one cloud (about 30 bytes a point).
+/// The two axes that break ties on `axis`, in axis order.
+#[inline]
+const fn other_axes(axis: usize) -> [usize; 2] {
+    match axis {
+        0 => [1, 2],
+        1 => [0, 2],
+        _ => [0, 1],
+    }
+}
+
+/// Reusable buffers for ordering one cloud (about 37 bytes a point).
 ///
 /// The algorithm presorts the points once per axis and then, level by level,
 /// splits every node with stable partitions of those sorted lists, so no
 /// comparison is made after the presort:
 ///
-/// * each node's range of `sorted[a]` holds its points ordered by
-///   (coordinate on axis a, original index), hence min and max of every axis
-///   (the extents) are the range's first and last entries;
+/// * each node's range of `sorted[a]` holds its points ordered by the rule's
+///   key for axis a, (coordinate a, the other two coordinates, original
+///   index); hence min and max of every axis (the extents) are the range's
+///   first and last entries;
 /// * the left child of a node split on axis A is the first half of its
-///   `sorted[A]` range, exactly the rule's (coordinate, index) order;
+///   `sorted[A]` range, exactly the rule's order;
 /// * a stable partition of the two other lists by that membership keeps them
 ///   sorted within each child.
 ///
-/// The presort is a stable LSD radix sort over order-preserving integer keys,
-/// so ties fall to the original index without comparing it.
+/// The presort is a stable LSD radix sort over order-preserving integer keys
+/// of the axis (ties fall to the original index without comparing it), then
+/// a sort of each run of equal coordinates by the other two: on clouds
+/// without ties that second step is one scan, on millimetre data the runs are
+/// short.
 #[derive(Default)]
 struct Scratch {
-    keys: Vec<u32>,
+    /// `keys[a][i]`: sortable bits of point i's coordinate a.
+    keys: [Vec<u32>; 3],
     sorted: [Vec<u32>; 3],
     next: [Vec<u32>; 3],
     /// 0 where the point goes to the left child of its node, 1 to the right.
     side: Vec<u8>,
 }
 
+impl Scratch {
+    /// Sizes every buffer for a cloud of `n` points.
+    fn reserve(&mut self, n: usize) -> Result<()> {
+        let what = || format!("kd_order's working memory for a cloud of {n} points");
+        for axis in 0..3 {
+            memory::try_resize(&mut self.keys[axis], n, 0, what)?;
+            memory::try_resize(&mut self.sorted[axis], n, 0, what)?;
+            memory::try_resize(&mut self.next[axis], n, 0, what)?;
+        }
+        memory::try_resize(&mut self.side, n, 0, what)
+    }
+}
+
 const RADIX_BITS: u32 = 11;
 const RADIX_BUCKETS: usize = 1 << RADIX_BITS;
 
-/// Stable LSD radix sort of `0..keys.len()` by `keys`, into `out`.
+/// Stable LSD radix sort of `0..keys.len()` by `keys`, into `out`; `out` and
+/// `spare` have `keys.len()` entries.
 fn radix_sort_indices(keys: &[u32], out: &mut Vec<u32>, spare: &mut Vec<u32>) {
     let n = keys.len();
-    out.clear();
-    out.extend(0..n as u32);
-    spare.resize(n, 0);
+    debug_assert!(out.len() == n && spare.len() == n);
+    for (slot, i) in out.iter_mut().zip(0u32..) {
+        *slot = i;
+    }
     let mut counts = [0u32; RADIX_BUCKETS];
     for shift in (0..32).step_by(RADIX_BITS as usize) {
         counts.fill(0);
@@ -89,6 +126,31 @@ fn radix_sort_indices(keys: &[u32], out: &mut Vec<u32>, spare: &mut Vec<u32>) {
             counts[digit] += 1;
         }
         std::mem::swap(out, spare);
+    }
+}
+
+/// Reorders each run of equal `keys[axis]` in `sorted` (ordered by that
+/// coordinate, then index) by the other two coordinates, then index: the
+/// rule's full key.
+fn break_ties_by_other_axes(keys: &[Vec<u32>; 3], axis: usize, sorted: &mut [u32]) {
+    let primary = &keys[axis];
+    let [first, second] = other_axes(axis);
+    let (first, second) = (&keys[first], &keys[second]);
+    let tie_key = |i: u32| (u64::from(first[i as usize]) << 32) | u64::from(second[i as usize]);
+    let mut start = 0;
+    while start < sorted.len() {
+        let value = primary[sorted[start] as usize];
+        let mut end = start + 1;
+        while end < sorted.len() && primary[sorted[end] as usize] == value {
+            end += 1;
+        }
+        if end - start > 1 {
+            // The run is in index order; an unstable sort on (key, index) is
+            // deterministic, since no two points share an index, and needs
+            // no buffer.
+            sorted[start..end].sort_unstable_by_key(|&i| (tie_key(i), i));
+        }
+        start = end;
     }
 }
 
@@ -139,20 +201,23 @@ fn split_axis_of_sorted(points: &[[f32; 3]], sorted: &[Vec<u32>; 3], start: usiz
 }
 
 /// Writes the k-d order of `points` (a power-of-two count) into `order`.
-fn order_cloud_into(points: &[[f32; 3]], order: &mut [u32], scratch: &mut Scratch) {
+fn order_cloud_into(points: &[[f32; 3]], order: &mut [u32], scratch: &mut Scratch) -> Result<()> {
     let n = points.len();
     if n == 1 {
         order[0] = 0;
-        return;
+        return Ok(());
     }
+    scratch.reserve(n)?;
     let Scratch { keys, sorted, next, side } = scratch;
-    for axis in 0..3 {
-        keys.clear();
-        keys.extend(points.iter().map(|p| sortable_bits(p[axis])));
-        radix_sort_indices(keys, &mut sorted[axis], &mut next[axis]);
-        next[axis].resize(n, 0);
+    for (axis, axis_keys) in keys.iter_mut().enumerate() {
+        for (key, p) in axis_keys.iter_mut().zip(points) {
+            *key = sortable_bits(p[axis]);
+        }
     }
-    side.resize(n, 0);
+    for axis in 0..3 {
+        radix_sort_indices(&keys[axis], &mut sorted[axis], &mut next[axis]);
+        break_ties_by_other_axes(keys, axis, &mut sorted[axis]);
+    }
 
     let mut size = n;
     while size > 2 {
@@ -181,7 +246,7 @@ fn order_cloud_into(points: &[[f32; 3]], order: &mut [u32], scratch: &mut Scratc
     }
     // Nodes of two points: the pair in the order of their own split axis.
     // Both points come straight from one list: for two points the extent is
-    // |p - q| per axis, and the key order a single comparison.
+    // |p - q| per axis, and the rule's key order a single comparison.
     for (pair, out) in sorted[0].chunks_exact(2).zip(order.chunks_exact_mut(2)) {
         let (i, j) = (pair[0], pair[1]);
         let (p, q) = (points[i as usize], points[j as usize]);
@@ -192,13 +257,15 @@ fn order_cloud_into(points: &[[f32; 3]], order: &mut [u32], scratch: &mut Scratc
                 axis = candidate;
             }
         }
-        let key = |k: u32, point: [f32; 3]| (sortable_bits(point[axis]), k);
-        if key(i, p) <= key(j, q) {
+        let [first, second] = other_axes(axis);
+        let key = |k: u32| (keys[axis][k as usize], keys[first][k as usize], keys[second][k as usize], k);
+        if key(i) <= key(j) {
             out.copy_from_slice(&[i, j]);
         } else {
             out.copy_from_slice(&[j, i]);
         }
     }
+    Ok(())
 }
 
 fn check_cloud_size(n: usize) -> Result<()> {
@@ -224,8 +291,8 @@ fn check_cloud_size(n: usize) -> Result<()> {
 /// The k-d order of one cloud: a permutation of `0..points.len()`.
 pub fn kd_order(points: &[[f32; 3]]) -> Result<Vec<u32>> {
     check_cloud_size(points.len())?;
-    let mut order = vec![0u32; points.len()];
-    order_cloud_into(points, &mut order, &mut Scratch::default());
+    let mut order = memory::try_vec(points.len(), 0u32, || format!("kd_order of {} points: the order", points.len()))?;
+    order_cloud_into(points, &mut order, &mut Scratch::default())?;
     Ok(order)
 }
 
@@ -240,20 +307,26 @@ pub fn kd_order_batch(points: &[[f32; 3]], cloud_size: usize) -> Result<Vec<i64>
             points.len()
         )));
     }
-    let mut out = vec![0i64; points.len()];
+    let mut out = memory::try_vec(points.len(), 0i64, || {
+        format!("kd_order of {} clouds of {cloud_size} points: the int64 order", points.len() / cloud_size)
+    })?;
     parallel::install(|| {
         out.par_chunks_mut(cloud_size)
             .zip(points.par_chunks(cloud_size))
-            .for_each_init(
-                || (vec![0u32; cloud_size], Scratch::default()),
-                |(order, scratch), (out_cloud, cloud)| {
-                    order_cloud_into(cloud, order, scratch);
+            .try_for_each_init(
+                || (Vec::new(), Scratch::default()),
+                |(order, scratch), (out_cloud, cloud)| -> Result<()> {
+                    memory::try_resize(order, cloud_size, 0u32, || {
+                        format!("kd_order's working memory for a cloud of {cloud_size} points")
+                    })?;
+                    order_cloud_into(cloud, order, scratch)?;
                     for (o, &i) in out_cloud.iter_mut().zip(order.iter()) {
                         *o = i64::from(i);
                     }
+                    Ok(())
                 },
-            );
-    })?;
+            )
+    })??;
     Ok(out)
 }
 
@@ -261,6 +334,14 @@ pub fn kd_order_batch(points: &[[f32; 3]], cloud_size: usize) -> Result<Vec<i64>
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// The rule's order key of point `i` in a node split on `axis`:
+    /// (coordinate on the axis, the other two in axis order, index).
+    fn rule_key(points: &[[f32; 3]], axis: usize, i: u32) -> (f32, f32, f32, u32) {
+        let p = points[i as usize];
+        let others: Vec<f32> = (0..3).filter(|&a| a != axis).map(|a| p[a]).collect();
+        (p[axis], others[0], others[1], i)
+    }
 
     /// The rule written the slow, obvious way: sort each node fully.
     fn reference(points: &[[f32; 3]]) -> Vec<u32> {
@@ -275,10 +356,7 @@ mod tests {
                 *e = hi - lo;
             }
             let axis = (0..3).fold(0, |best, a| if extent[a] > extent[best] { a } else { best });
-            node.sort_by(|&a, &b| {
-                let (pa, pb) = (points[a as usize][axis], points[b as usize][axis]);
-                pa.partial_cmp(&pb).unwrap().then(a.cmp(&b))
-            });
+            node.sort_by(|&a, &b| rule_key(points, axis, a).partial_cmp(&rule_key(points, axis, b)).unwrap());
             let mut right = node.split_off(node.len() / 2);
             recurse(points, node);
             recurse(points, &mut right);
@@ -308,12 +386,13 @@ mod tests {
         while size >= 2 {
             for node in order.chunks(size) {
                 let axis = split_axis(points, node);
-                let key = |i: u32| (points[i as usize][axis], i);
+                let key = |i: u32| rule_key(points, axis, i);
+                type Key = (f32, f32, f32, u32);
                 let (left, right) = node.split_at(size / 2);
-                let left_max = left.iter().map(|&i| key(i)).fold(None, |m: Option<(f32, u32)>, k| {
+                let left_max = left.iter().map(|&i| key(i)).fold(None, |m: Option<Key>, k| {
                     Some(m.map_or(k, |m| if k.partial_cmp(&m).unwrap().is_gt() { k } else { m }))
                 });
-                let right_min = right.iter().map(|&i| key(i)).fold(None, |m: Option<(f32, u32)>, k| {
+                let right_min = right.iter().map(|&i| key(i)).fold(None, |m: Option<Key>, k| {
                     Some(m.map_or(k, |m| if k.partial_cmp(&m).unwrap().is_lt() { k } else { m }))
                 });
                 assert!(left_max.unwrap() < right_min.unwrap(), "split rule broken at size {size}");
@@ -347,6 +426,22 @@ mod tests {
         }
 
         #[test]
+        fn a_shuffled_cloud_gives_the_same_point_sequence(
+            (points, shuffle) in (0u32..9).prop_flat_map(cloud).prop_flat_map(|p| {
+                let n = p.len();
+                (Just(p), Just((0..n).collect::<Vec<usize>>()).prop_shuffle())
+            })
+        ) {
+            // Ties are common on the coarse grid; only exact repeats may swap,
+            // and they are the same point.
+            let shuffled: Vec<[f32; 3]> = shuffle.iter().map(|&i| points[i]).collect();
+            let sequence = |cloud: &[[f32; 3]]| -> Vec<[u32; 3]> {
+                kd_order(cloud).unwrap().iter().map(|&i| cloud[i as usize].map(sortable_bits)).collect()
+            };
+            prop_assert_eq!(sequence(&points), sequence(&shuffled));
+        }
+
+        #[test]
         fn batch_equals_one_cloud_at_a_time(points in prop::collection::vec(prop::array::uniform3(-1f32..1.0), 8 * 64)) {
             let batch = kd_order_batch(&points, 64).unwrap();
             for (c, cloud) in points.chunks(64).enumerate() {
@@ -354,6 +449,21 @@ mod tests {
                 prop_assert_eq!(&batch[c * 64..(c + 1) * 64], &single[..]);
             }
         }
+    }
+
+    #[test]
+    fn ties_on_the_split_axis_fall_to_the_other_coordinates_before_the_index() {
+        // Split on x; 0 and 1 tie on x, so y puts 1 first; 2 and 3 tie on x
+        // and y, so z puts 3 first (the index alone would keep 0,1 and 2,3).
+        let points = [[0.0f32, 0.5, 0.0], [0.0, 0.1, 0.0], [2.0, 0.3, 0.2], [2.0, 0.3, 0.1]];
+        assert_eq!(kd_order(&points).unwrap(), vec![1, 0, 3, 2]);
+        // Split on y; 0, 1 and 2 tie on y: x decides which two go left.
+        let points = [[0.3f32, 0.0, 0.0], [0.1, 0.0, 0.0], [0.2, 0.0, 0.0], [0.0, 5.0, 0.0]];
+        assert_eq!(kd_order(&points).unwrap(), vec![1, 2, 0, 3]);
+        // Split on z; 0, 1 and 2 tie on z: x before y, so 2 (lowest x, highest
+        // y) goes left with 1, and 0 (tied with 1 on x, higher y) goes right.
+        let points = [[0.1f32, 0.5, 0.0], [0.1, 0.2, 0.0], [0.0, 0.9, 0.0], [0.0, 0.0, 5.0]];
+        assert_eq!(kd_order(&points).unwrap(), vec![1, 2, 0, 3]);
     }
 
     #[test]
@@ -365,7 +475,7 @@ mod tests {
     #[test]
     fn duplicated_points_split_into_exact_halves() {
         // Three distinct points, each repeated: halves still have equal size and
-        // ties fall to the lower original index.
+        // exact repeats fall to the lower original index.
         let base = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
         let points: Vec<[f32; 3]> = (0..16).map(|i| base[i % 3]).collect();
         let order = kd_order(&points).unwrap();
@@ -391,6 +501,9 @@ mod tests {
     fn negative_zero_ties_with_positive_zero() {
         let points = [[0.0f32, 0.0, 0.0], [-0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
         assert_eq!(kd_order(&points).unwrap(), vec![0, 1, 2, 3]);
+        // The same on a tie-breaking axis: -0.0 and 0.0 in y tie, z decides.
+        let points = [[0.0f32, 0.0, 1.0], [0.0, -0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
+        assert_eq!(kd_order(&points).unwrap(), vec![1, 0, 2, 3]);
     }
 
     #[test]
