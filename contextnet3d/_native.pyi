@@ -27,7 +27,9 @@ class DataFormatError(ValueError):
     """A data file holds content that cannot be read; the message names the file and line."""
 
 def kd_order(points: npt.ArrayLike) -> npt.NDArray[np.int64]:
-    """Balanced k-d tree order: (N, 3) -> (N,), (B, N, 3) -> (B, N); N a power of two."""
+    """Balanced k-d tree order: (N, 3) -> (N,), (B, N, 3) -> (B, N); N a power of two.
+    Ties on a node's split axis fall to the other two coordinates (in axis order), then
+    the original index, so a shuffled cloud gets the same point sequence."""
 
 def resample(
     n: int,
@@ -36,7 +38,8 @@ def resample(
     seed: int,
     mode: Literal["no-replacement", "pointnet"] = "no-replacement",
 ) -> npt.NDArray[np.int64]:
-    """num_point indices into n points, deterministic for seed."""
+    """num_point indices into n points, deterministic for seed. A num_point too large
+    for this machine's memory is a MemoryError, raised before allocating."""
 
 def sample_surface(
     vertices: npt.ArrayLike, faces: npt.ArrayLike, n: int, *, seed: int
@@ -46,10 +49,12 @@ def sample_surface(
 def farthest_point_sample(
     points: npt.ArrayLike, n: int, *, start: int = 0
 ) -> npt.NDArray[np.int64]:
-    """Greedy farthest point sampling: (N, 3) -> (n,), (B, N, 3) -> (B, n)."""
+    """Greedy farthest point sampling: (N, 3) -> (n,), (B, N, 3) -> (B, n). For n <= N
+    the indices are distinct; at equal distances the lowest unpicked index wins."""
 
 def set_num_threads(num_threads: int) -> None:
-    """Sets the worker-thread count of every parallel kernel."""
+    """Sets the worker-thread count of every parallel kernel: 1 to 4 per logical core
+    (at least 64 allowed); more is a ValueError, as in CONTEXTNET3D_NUM_THREADS."""
 
 def num_threads() -> int:
     """The worker-thread count of the parallel kernels."""

@@ -71,3 +71,37 @@ def test_bad_arguments_get_a_value_error(args, kwargs, message):
 def test_seed_is_keyword_only():
     with pytest.raises(TypeError):
         c3.resample(10, 4, 0)  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("num_point", [2**40, 2**62, 2**64 - 1])
+@pytest.mark.parametrize("mode", ["no-replacement", "pointnet"])
+def test_a_size_beyond_the_machine_is_a_memory_error_not_an_abort(num_point, mode):
+    """2**40 int64 indices are 8 TiB: refused before allocating, with what was asked
+    and the limit (the available memory, or the largest possible allocation)."""
+    with pytest.raises(MemoryError, match=rf"num_point = {num_point}\): {num_point} int64 indices need .* bytes\), more than"):
+        c3.resample(10, num_point, seed=0, mode=mode)
+
+
+def test_a_huge_cloud_drawn_down_to_a_few_points_needs_no_big_buffer():
+    indices = c3.resample(2**40, 3, seed=0)
+    assert len(set(indices.tolist())) == 3 and all(0 <= i < 2**40 for i in indices)
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "message"),
+    [
+        ((10, 2**64), {"seed": 0}, r"num_point must be a non-negative whole number \(at most 18446744073709551615\), got 18446744073709551616"),
+        ((10, -5), {"seed": 0}, r"num_point must be a non-negative whole number .*, got -5"),
+        ((10, 4), {"seed": -1}, r"seed must be a non-negative whole number \(at most 18446744073709551615\), got -1"),
+        ((10, 4), {"seed": 2**64}, r"seed must be .*, got 18446744073709551616"),
+    ],
+)
+def test_integers_out_of_range_are_a_value_error_naming_the_argument(args, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        c3.resample(*args, **kwargs)
+
+
+@pytest.mark.parametrize("value", [2.5, "4", None])
+def test_non_integers_are_a_type_error_naming_the_argument(value):
+    with pytest.raises(TypeError, match=r"num_point must be an integer, got"):
+        c3.resample(10, value, seed=0)

@@ -112,3 +112,26 @@ SQUARE = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64
 def test_bad_meshes_are_refused_with_the_reason(vertices, faces, error, message):
     with pytest.raises(error, match=message):
         c3.sample_surface(vertices, faces, 10, seed=0)
+
+
+@pytest.mark.parametrize("n", [2**40, 2**62, 2**64 - 1])
+def test_a_sample_count_beyond_the_machine_is_a_memory_error_not_an_abort(n):
+    with pytest.raises(MemoryError, match=rf"sample_surface: n = {n} samples .* need .* bytes\), more than"):
+        c3.sample_surface(SQUARE, [[0, 1, 2]], n, seed=0)
+
+
+@pytest.mark.parametrize("dtype", [np.uint64, np.uint32, np.uint16])
+def test_unsigned_faces_work_and_a_too_large_index_is_reported_as_given(dtype):
+    faces = np.array([[0, 1, 2], [0, 2, 3]], dtype=dtype)
+    points, _, face_index = c3.sample_surface(SQUARE, faces, 100, seed=0)
+    assert points.shape == (100, 3) and set(face_index.tolist()) <= {0, 1}
+    if dtype is np.uint64:
+        faces[1, 2] = 2**63
+        with pytest.raises(ValueError, match=r"faces\[1, 2\] = 9223372036854775808 is not a vertex index.*4 vertices"):
+            c3.sample_surface(SQUARE, faces, 10, seed=0)
+
+
+@pytest.mark.parametrize(("n", "seed"), [(-1, 0), (10, -2)])
+def test_negative_counts_and_seeds_are_a_value_error(n, seed):
+    with pytest.raises(ValueError, match=r"(n|seed) must be a non-negative whole number"):
+        c3.sample_surface(SQUARE, [[0, 1, 2]], n, seed=seed)

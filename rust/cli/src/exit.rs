@@ -19,7 +19,8 @@ pub const IO: u8 = 3;
 /// fault is, so several failures exit with the largest of theirs.
 pub fn code(error: &Error) -> u8 {
     match error {
-        Error::InvalidInput(_) => USAGE,
+        // A size too large for the machine comes from the arguments.
+        Error::InvalidInput(_) | Error::OutOfMemory { .. } => USAGE,
         Error::Io { .. } => IO,
         Error::Format { .. } => DATA,
     }

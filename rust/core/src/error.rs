@@ -25,6 +25,47 @@ pub enum Error {
         line: u64,
         message: String,
     },
+
+    /// A buffer whose size the caller chose (a point count, a sample count)
+    /// cannot be had: `what` names the request and the arguments behind it,
+    /// `bytes` what it needs (beyond u64 when the size arithmetic overflows),
+    /// `limit` why it was refused. Checked before allocating (see
+    /// [`crate::memory`]), so a huge request is this error, never an abort.
+    #[error("{what} need {} ({bytes} bytes), {limit}; ask for less", crate::memory::human_bytes(*bytes))]
+    OutOfMemory {
+        what: String,
+        bytes: u128,
+        limit: MemoryLimit,
+    },
+}
+
+/// Why a buffer of [`Error::OutOfMemory`] was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MemoryLimit {
+    /// More than `isize::MAX` bytes: no allocation of one process can be
+    /// that large, whatever the machine.
+    AddressSpace,
+    /// More than the memory the system reports available (bytes).
+    Available(u64),
+    /// Within the limits, but the allocator could not provide it.
+    Refused,
+}
+
+impl std::fmt::Display for MemoryLimit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            MemoryLimit::AddressSpace => {
+                write!(f, "more than one allocation can hold (at most {} bytes)", isize::MAX)
+            }
+            MemoryLimit::Available(bytes) => write!(
+                f,
+                "more than the {} ({bytes} bytes) of memory this machine has available now \
+                 (MemAvailable + SwapFree in /proc/meminfo)",
+                crate::memory::human_bytes(u128::from(bytes))
+            ),
+            MemoryLimit::Refused => write!(f, "and the system could not allocate that much"),
+        }
+    }
 }
 
 impl Error {

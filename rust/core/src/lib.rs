@@ -7,6 +7,7 @@
 
 pub mod error;
 pub mod kd_order;
+pub mod memory;
 pub mod parallel;
 pub mod random;
 pub mod s3dis;

@@ -4,6 +4,11 @@
 //! change the size at run time (`contextnet3d.set_num_threads`), so we keep our
 //! own pool behind a lock and rebuild it on request. Its initial size comes from
 //! `CONTEXTNET3D_NUM_THREADS`, else from the number of available cores.
+//!
+//! Every way of choosing the size (`set_num_threads`, the environment
+//! variable, the CLI's `--threads`) is bounded by [`max_threads`]: starting
+//! threads is not free (10,000 took half a minute, 2^40 never returned), and
+//! more threads than a few per core cannot make a CPU-bound kernel faster.
 
 use std::sync::{Arc, RwLock};
 
@@ -15,6 +20,39 @@ use crate::error::{Error, Result};
 pub const NUM_THREADS_VAR: &str = "CONTEXTNET3D_NUM_THREADS";
 
 static POOL: RwLock<Option<Arc<ThreadPool>>> = RwLock::new(None);
+
+/// Worker threads allowed per logical core.
+pub const MAX_THREADS_PER_CORE: usize = 4;
+
+/// The bound never goes below this, so that a setting written on a larger
+/// machine (say 16 threads on a 2-core CI box) still runs: 64 threads start
+/// in milliseconds.
+pub const MIN_MAX_THREADS: usize = 64;
+
+/// The largest pool size accepted: 4 x the logical cores, at least 64.
+pub fn max_threads() -> usize {
+    default_threads().saturating_mul(MAX_THREADS_PER_CORE).max(MIN_MAX_THREADS)
+}
+
+/// Checks a requested pool size; `source` names where it came from
+/// ("set_num_threads", "CONTEXTNET3D_NUM_THREADS=...", "--threads") for
+/// the message. The CLI calls this for `--threads`.
+pub fn check_num_threads(num_threads: usize, source: &str) -> Result<usize> {
+    if num_threads == 0 {
+        return Err(Error::invalid(format!("{source} needs at least 1 thread, got 0")));
+    }
+    let limit = max_threads();
+    if num_threads > limit {
+        return Err(Error::invalid(format!(
+            "{source} asks for {num_threads} worker threads, more than the {limit} allowed on this \
+             machine ({MAX_THREADS_PER_CORE} per logical core, {} cores, at least {MIN_MAX_THREADS}); \
+             use at most {limit} (the default, one per core, is {})",
+            default_threads(),
+            default_threads()
+        )));
+    }
+    Ok(num_threads)
+}
 
 fn build_pool(num_threads: usize) -> Result<Arc<ThreadPool>> {
     ThreadPoolBuilder::new()
@@ -30,8 +68,13 @@ fn threads_from_env() -> Result<Option<usize>> {
     match std::env::var(NUM_THREADS_VAR) {
         Err(_) => Ok(None),
         Ok(text) if text.trim().is_empty() => Ok(None),
-        Ok(text) => match text.trim().parse::<usize>() {
-            Ok(k) if k >= 1 => Ok(Some(k)),
+        Ok(text) => match text.trim().parse::<u128>() {
+            Ok(k) if k >= 1 => {
+                let source = format!("{NUM_THREADS_VAR}={text:?}");
+                // Beyond usize is beyond the bound too: check the largest usize,
+                // whose message names the bound (the text shows what was set).
+                check_num_threads(usize::try_from(k).unwrap_or(usize::MAX), &source).map(Some)
+            }
             _ => Err(Error::invalid(format!(
                 "{NUM_THREADS_VAR}={text:?} is not a positive whole number; \
                  set it to the number of worker threads (e.g. 4) or unset it"
@@ -59,11 +102,7 @@ fn pool() -> Result<Arc<ThreadPool>> {
 
 /// Resizes the pool. Work already running finishes on the old pool.
 pub fn set_num_threads(num_threads: usize) -> Result<()> {
-    if num_threads == 0 {
-        return Err(Error::invalid(
-            "set_num_threads needs at least 1 thread, got 0",
-        ));
-    }
+    check_num_threads(num_threads, "set_num_threads")?;
     let pool = build_pool(num_threads)?;
     *POOL.write().unwrap_or_else(|e| e.into_inner()) = Some(pool);
     Ok(())
@@ -101,5 +140,18 @@ mod tests {
     #[test]
     fn zero_threads_is_refused() {
         assert!(set_num_threads(0).is_err());
+    }
+
+    #[test]
+    fn more_threads_than_the_bound_are_refused_at_once() {
+        let limit = max_threads();
+        assert!(limit >= MIN_MAX_THREADS && limit >= MAX_THREADS_PER_CORE * default_threads());
+        for asked in [limit + 1, 10_000, 1 << 40, usize::MAX] {
+            let err = set_num_threads(asked).unwrap_err().to_string();
+            assert!(err.contains(&format!("asks for {asked} worker threads")), "{err}");
+            assert!(err.contains(&format!("use at most {limit}")), "{err}");
+        }
+        assert_eq!(check_num_threads(limit, "--threads").unwrap(), limit);
+        assert!(check_num_threads(0, "--threads").unwrap_err().to_string().starts_with("--threads needs at least 1"));
     }
 }

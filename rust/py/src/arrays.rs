@@ -53,10 +53,97 @@ pub fn contiguous<'py, T: Element>(
             shape_text(array.shape())
         )));
     }
+    if target == "float32" && dtype.kind() == b'f' && dtype.itemsize() > 4 {
+        check_float32_range(&array, name)?;
+    }
     let kwargs = PyDict::new(py);
     kwargs.set_item("dtype", target)?;
     let converted = numpy.call_method("ascontiguousarray", (&array,), Some(&kwargs))?;
     Ok(converted.downcast_into::<PyArrayDyn<T>>()?.readonly())
+}
+
+/// Refuses finite values of a wider float array that float32 cannot hold:
+/// numpy's cast would turn them into inf (with a RuntimeWarning), and the
+/// error would then call a finite value non-finite. NaN and inf pass, for
+/// [`check_finite`] to report after the cast.
+fn check_float32_range(array: &Bound<'_, PyUntypedArray>, name: &str) -> PyResult<()> {
+    let wide = contiguous_f64(array)?;
+    let values = wide.as_slice()?;
+    let shape = array.shape();
+    if let Some(flat) = values.iter().position(|&v| v.is_finite() && !(v as f32).is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{name}[{}] = {:e} is beyond float32's range (largest magnitude {:e}): the kernels \
+             compute in float32; rescale the coordinates (e.g. to metres) or drop such points first",
+            index_text(flat, shape),
+            values[flat],
+            f32::MAX
+        )));
+    }
+    Ok(())
+}
+
+/// A float array as C-contiguous float64: a view when it already is one.
+fn contiguous_f64<'py>(array: &Bound<'py, PyUntypedArray>) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
+    let py = array.py();
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("dtype", "float64")?;
+    let converted = py.import("numpy")?.call_method("ascontiguousarray", (array,), Some(&kwargs))?;
+    Ok(converted.downcast_into::<PyArrayDyn<f64>>()?.readonly())
+}
+
+/// The index `[i, j, ...]` of flat position `flat` in a C-ordered `shape`.
+pub fn index_text(flat: usize, shape: &[usize]) -> String {
+    let mut index = Vec::with_capacity(shape.len());
+    let mut rest = flat;
+    for &dim in shape.iter().rev() {
+        index.push(rest % dim.max(1));
+        rest /= dim.max(1);
+    }
+    index.reverse();
+    index.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")
+}
+
+/// A count or seed argument: a Python (or numpy) integer in
+/// `[minimum, maximum]`, else a `ValueError` naming the argument, the value
+/// and the range (pyo3's own conversion raises `OverflowError` for -1 or
+/// 2**64, which `except ValueError` misses and which names no argument).
+/// Callers cast the result to the type whose range they gave.
+pub fn whole_number(value: &Bound<'_, PyAny>, name: &str, minimum: i128, maximum: i128) -> PyResult<i128> {
+    let wanted = if minimum == 0 { "a non-negative whole number".to_owned() } else { format!("a whole number >= {minimum}") };
+    let out_of_range = |shown: String| PyValueError::new_err(format!("{name} must be {wanted} (at most {maximum}), got {shown}"));
+    let type_name = || value.get_type().name().map_or_else(|_| "?".into(), |n| n.to_string());
+    if value.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(PyTypeError::new_err(format!("{name} must be an integer, got a bool ({value})")));
+    }
+    let number: i128 = match value.extract::<i128>() {
+        Ok(n) => n,
+        Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(value.py()) => {
+            return Err(out_of_range(value.to_string()));
+        }
+        Err(_) => return Err(PyTypeError::new_err(format!("{name} must be an integer, got {} ({value})", type_name()))),
+    };
+    in_range(number, name, minimum, maximum).map_err(|_| out_of_range(number.to_string()))
+}
+
+/// `number` if it lies in `[minimum, maximum]`, else [`whole_number`]'s
+/// `ValueError` (for arguments with a default, which pyo3 extracts itself).
+pub fn in_range(number: i128, name: &str, minimum: i128, maximum: i128) -> PyResult<i128> {
+    if number < minimum || number > maximum {
+        let wanted = if minimum == 0 { "a non-negative whole number".to_owned() } else { format!("a whole number >= {minimum}") };
+        return Err(PyValueError::new_err(format!("{name} must be {wanted} (at most {maximum}), got {number}")));
+    }
+    Ok(number)
+}
+
+/// [`whole_number`] for a count, as usize.
+pub fn count(value: &Bound<'_, PyAny>, name: &str, minimum: usize) -> PyResult<usize> {
+    // usize <= 64 bits on every supported platform: the casts are exact.
+    Ok(whole_number(value, name, minimum as i128, usize::MAX as i128)? as usize)
+}
+
+/// [`whole_number`] for a seed: any value a u64 holds.
+pub fn seed(value: &Bound<'_, PyAny>) -> PyResult<u64> {
+    Ok(whole_number(value, "seed", 0, i128::from(u64::MAX))? as u64)
 }
 
 /// Points as a float32 array whose last axis is 3, with `allowed_ndim`
@@ -109,17 +196,10 @@ pub fn check_finite(values: &[f32], name: &str, shape: &[usize]) -> PyResult<()>
         .position(|block| !block.iter().fold(true, |ok, v| ok & v.is_finite()))
         .and_then(|b| values[b * BLOCK..].iter().position(|v| !v.is_finite()).map(|i| b * BLOCK + i));
     if let Some(flat) = first_bad {
-        let mut index = Vec::with_capacity(shape.len());
-        let mut rest = flat;
-        for &dim in shape.iter().rev() {
-            index.push(rest % dim.max(1));
-            rest /= dim.max(1);
-        }
-        index.reverse();
         return Err(PyValueError::new_err(format!(
             "{name} holds a non-finite value ({}) at index [{}]; drop or repair such points first",
             values[flat],
-            index.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")
+            index_text(flat, shape)
         )));
     }
     Ok(())

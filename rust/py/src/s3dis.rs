@@ -14,7 +14,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays;
-use crate::errors::IntoPyResult;
+use crate::errors::{guarded, IntoPyResult};
 
 type Report = Vec<(String, u64, &'static str, String, String)>;
 
@@ -48,6 +48,7 @@ fn room_dict(py: Python<'_>, room: Room) -> PyResult<Bound<'_, PyDict>> {
     Ok(dict)
 }
 
+guarded! {
 /// Reads `room_dir/Annotations/*.txt`; see `contextnet3d.s3dis.load_room`.
 #[pyfunction]
 #[pyo3(signature = (room_dir, *, on_bad_line = "error"))]
@@ -55,6 +56,7 @@ fn load_room<'py>(py: Python<'py>, room_dir: PathBuf, on_bad_line: &str) -> PyRe
     let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
     let room = py.detach(|| s3dis::load_room(&room_dir, policy)).into_py_result()?;
     room_dict(py, room)
+}
 }
 
 /// `BlockOptions` from the keyword arguments `room_blocks` and `split_room`
@@ -145,6 +147,7 @@ where
     Ok((features, labels, indices, rows(origins).into_pyarray(py), Array1::from(counts).into_pyarray(py)))
 }
 
+guarded! {
 /// Cuts a room into blocks; see `contextnet3d.s3dis.room_blocks`.
 /// Returns (features, labels, indices, origins, counts).
 #[pyfunction]
@@ -172,7 +175,9 @@ fn room_blocks<'py>(
         Ok((plan.origins().to_vec(), plan.counts()))
     })
 }
+}
 
+guarded! {
 /// Draws blocks at random places; see `contextnet3d.s3dis.random_blocks`.
 /// Returns (features, labels, indices, origins, counts).
 #[pyfunction]
@@ -200,6 +205,7 @@ fn random_blocks<'py>(
     let (points, colours, labels) = room.views()?;
     numpy_blocks(py, count, num_point, |f, l, i| s3dis::random_blocks::random_blocks_into(&points, colours, labels, &options, f, l, i))
 }
+}
 
 /// A room to prepare, as Python sees it: (area, name, path, cached).
 type SourceTuple = (String, String, PathBuf, bool);
@@ -209,6 +215,7 @@ fn source(tuple: SourceTuple) -> RoomSource {
     RoomSource { area, name, path, cached }
 }
 
+guarded! {
 /// The rooms under a raw tree, an Area folder or a collect output, in
 /// (area number, room name) order, as (area, name, path, cached) tuples.
 #[pyfunction]
@@ -216,6 +223,7 @@ fn source(tuple: SourceTuple) -> RoomSource {
 fn find_rooms(py: Python<'_>, input: PathBuf, areas: Vec<u32>) -> PyResult<Vec<SourceTuple>> {
     let rooms = py.detach(|| prepare::find_rooms(&input, &areas)).into_py_result()?;
     Ok(rooms.into_iter().map(|r| (r.area, r.name, r.path, r.cached)).collect())
+}
 }
 
 fn done_dict(py: Python<'_>, done: RoomDone) -> PyResult<Bound<'_, PyDict>> {
@@ -237,6 +245,7 @@ fn done_dict(py: Python<'_>, done: RoomDone) -> PyResult<Bound<'_, PyDict>> {
     Ok(dict)
 }
 
+guarded! {
 /// Caches one room as `<out>/<area>/<room>.room` (skipped when complete).
 #[pyfunction]
 #[pyo3(signature = (room, out, *, on_bad_line = "error"))]
@@ -246,7 +255,9 @@ fn collect_room<'py>(py: Python<'py>, room: SourceTuple, out: PathBuf, on_bad_li
     let done = py.detach(|| prepare::collect_room(&room, &out, policy)).into_py_result()?;
     done_dict(py, done)
 }
+}
 
+guarded! {
 /// Cuts one room into `<out>/<area>/<room>.blocks` (skipped when complete
 /// with the same parameters, redone when damaged or stale).
 #[pyfunction]
@@ -271,12 +282,15 @@ fn split_room<'py>(
     let done = py.detach(|| prepare::split_room(&room, &out, &options, policy)).into_py_result()?;
     done_dict(py, done)
 }
+}
 
+guarded! {
 /// Reads a cached `.room` file back (the fields of a `Room`).
 #[pyfunction]
 fn read_room_file<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let room = py.detach(|| prepare::read_room_file(&path)).into_py_result()?;
     room_dict(py, room)
+}
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

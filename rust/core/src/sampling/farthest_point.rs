@@ -1,10 +1,13 @@
 //! Farthest point sampling: greedily pick the point farthest (in squared
-//! Euclidean distance, f32) from those already picked, lowest index on ties.
+//! Euclidean distance, f32) from those already picked, the lowest index not
+//! yet picked on ties. Picks are distinct for any n up to the cloud's size,
+//! also when points repeat (all remaining distances are then 0, and a
+//! picked point, at distance 0 from itself, must not win that tie).
 
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::parallel;
+use crate::{memory, parallel};
 
 fn check(n_points: usize, n: usize, start: usize) -> Result<()> {
     if n_points == 0 {
@@ -34,20 +37,26 @@ struct Scratch {
     nearest: Vec<f32>,
 }
 
-fn sample_into(points: &[[f32; 3]], start: usize, out: &mut [i64], scratch: &mut Scratch) {
+fn sample_into(points: &[[f32; 3]], start: usize, out: &mut [i64], scratch: &mut Scratch) -> Result<()> {
     if out.is_empty() {
-        return;
+        return Ok(());
     }
     let Scratch { xs, ys, zs, nearest } = scratch;
+    let what = || format!("farthest_point_sample's working memory for a cloud of {} points", points.len());
     for (axis, column) in [&mut *xs, &mut *ys, &mut *zs].into_iter().enumerate() {
-        column.clear();
-        column.extend(points.iter().map(|p| p[axis]));
+        memory::try_resize(column, points.len(), 0.0, what)?;
+        for (c, p) in column.iter_mut().zip(points) {
+            *c = p[axis];
+        }
     }
-    nearest.clear();
-    nearest.resize(points.len(), f32::INFINITY);
+    memory::try_resize(nearest, 0, 0.0, what)?;
+    memory::try_resize(nearest, points.len(), f32::INFINITY, what)?;
     let mut current = start;
     for slot in out.iter_mut() {
         *slot = current as i64;
+        // A picked point's distance is -inf: the min below keeps it there, so
+        // it can never be the farthest, not even when every distance left is 0.
+        nearest[current] = f32::NEG_INFINITY;
         let [cx, cy, cz] = points[current];
         // Three simple passes instead of one: each is a straight loop the
         // compiler vectorises, where a fused loop with a running argmax is not.
@@ -56,9 +65,12 @@ fn sample_into(points: &[[f32; 3]], start: usize, out: &mut [i64], scratch: &mut
             *d = d.min(dx * dx + dy * dy + dz * dz);
         }
         let farthest = max_value(nearest);
-        // The first point at the maximum: the lowest index wins a tie.
+        // The first point at the maximum: the lowest unpicked index wins a tie.
+        // (After the last pick of n == N every point is picked; the index
+        // found then is not used.)
         current = nearest.iter().position(|&d| d == farthest).unwrap_or(0);
     }
+    Ok(())
 }
 
 /// The largest value, over 16 independent lanes so that it vectorises (a
@@ -79,8 +91,8 @@ fn max_value(values: &[f32]) -> f32 {
 /// `n` indices of one cloud, starting with `start`.
 pub fn farthest_point_sample(points: &[[f32; 3]], n: usize, start: usize) -> Result<Vec<i64>> {
     check(points.len(), n, start)?;
-    let mut out = vec![0i64; n];
-    sample_into(points, start, &mut out, &mut Scratch::default());
+    let mut out = memory::try_vec(n, 0i64, || format!("farthest_point_sample: n = {n} int64 indices"))?;
+    sample_into(points, start, &mut out, &mut Scratch::default())?;
     Ok(out)
 }
 
@@ -94,17 +106,20 @@ pub fn farthest_point_sample_batch(
 ) -> Result<Vec<i64>> {
     check(cloud_size, n, start)?;
     let clouds = points.len() / cloud_size;
-    let mut out = vec![0i64; clouds * n];
+    // n <= cloud_size, so clouds * n <= points.len(): no overflow.
+    let mut out = memory::try_vec(clouds * n, 0i64, || {
+        format!("farthest_point_sample: n = {n} int64 indices for each of {clouds} clouds")
+    })?;
     if n == 0 {
         return Ok(out);
     }
     parallel::install(|| {
         out.par_chunks_mut(n)
             .zip(points.par_chunks(cloud_size))
-            .for_each_init(Scratch::default, |scratch, (picked, cloud)| {
+            .try_for_each_init(Scratch::default, |scratch, (picked, cloud)| {
                 sample_into(cloud, start, picked, scratch)
-            });
-    })?;
+            })
+    })??;
     Ok(out)
 }
 
@@ -141,6 +156,18 @@ mod tests {
         for c in 0..4 {
             assert_eq!(&batch[c * 10..(c + 1) * 10], &farthest_point_sample(&points[c * 50..(c + 1) * 50], 10, 0).unwrap()[..]);
         }
+    }
+
+    #[test]
+    fn repeated_points_still_give_distinct_picks_lowest_unused_index_first() {
+        let points = [[1.5f32, -2.0, 0.25]; 8];
+        assert_eq!(farthest_point_sample(&points, 4, 0).unwrap(), vec![0, 1, 2, 3]);
+        assert_eq!(farthest_point_sample(&points, 8, 5).unwrap(), vec![5, 0, 1, 2, 3, 4, 6, 7]);
+        // Two places, four copies each: after one pick per place every
+        // distance left is 0, and the unused copies follow in index order.
+        let (a, b) = ([0.0f32, 0.0, 0.0], [1.0f32, 0.0, 0.0]);
+        let points = [a, b, a, b, a, b, a, b];
+        assert_eq!(farthest_point_sample(&points, 6, 0).unwrap(), vec![0, 1, 2, 3, 4, 5]);
     }
 
     #[test]

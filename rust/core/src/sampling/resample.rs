@@ -6,7 +6,7 @@ use rand::seq::index;
 use rand::{Rng, RngCore};
 
 use crate::error::{Error, Result};
-use crate::random;
+use crate::{memory, random};
 
 /// How [`resample`] draws indices.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,9 +47,24 @@ impl FromStr for ResampleMode {
     }
 }
 
+fn check(n: usize, num_point: usize) -> Result<()> {
+    if n == 0 {
+        return Err(Error::invalid(format!(
+            "cannot resample an empty cloud (n = 0) to {num_point} points"
+        )));
+    }
+    if num_point == 0 {
+        return Err(Error::invalid("num_point must be at least 1, got 0"));
+    }
+    Ok(())
+}
+
 /// `num_point` indices into `n` points, deterministic for `seed`.
 pub fn resample(n: usize, num_point: usize, seed: u64, mode: ResampleMode) -> Result<Vec<i64>> {
-    let mut indices = vec![0; num_point];
+    check(n, num_point)?;
+    let mut indices = memory::try_vec(num_point, 0, || {
+        format!("resample(n = {n}, num_point = {num_point}): {num_point} int64 indices")
+    })?;
     resample_into(n, seed, mode, &mut indices)?;
     Ok(indices)
 }
@@ -58,13 +73,14 @@ pub fn resample(n: usize, num_point: usize, seed: u64, mode: ResampleMode) -> Re
 /// draw many samples into buffers they already have (a block's output rows).
 pub fn resample_into(n: usize, seed: u64, mode: ResampleMode, out: &mut [i64]) -> Result<()> {
     let num_point = out.len();
-    if n == 0 {
-        return Err(Error::invalid(format!(
-            "cannot resample an empty cloud (n = 0) to {num_point} points"
-        )));
-    }
-    if num_point == 0 {
-        return Err(Error::invalid("num_point must be at least 1, got 0"));
+    check(n, num_point)?;
+    // rand's sampling without replacement keeps up to about twice the drawn
+    // count in its own buffers (allocated infallibly): check that it fits.
+    let distinct = if n >= num_point { num_point } else { num_point % n };
+    if mode == ResampleMode::NoReplacement {
+        memory::check_request::<[u64; 2]>(distinct, || {
+            format!("resample(n = {n}, num_point = {num_point}): drawing {distinct} distinct indices")
+        })?;
     }
     let mut rng = random::generator(seed, 0);
     let identity = |out: &mut [i64]| out.iter_mut().enumerate().for_each(|(i, slot)| *slot = (i % n) as i64);
@@ -163,6 +179,21 @@ mod tests {
         let a = resample(4096, 1024, 11, ResampleMode::NoReplacement).unwrap();
         assert_eq!(a, resample(4096, 1024, 11, ResampleMode::NoReplacement).unwrap());
         assert_ne!(a, resample(4096, 1024, 12, ResampleMode::NoReplacement).unwrap());
+    }
+
+    #[test]
+    fn sizes_beyond_the_machine_are_an_error_not_an_abort() {
+        // 2^40 indices are 8 TiB; 2^62 overflow the byte count.
+        for num_point in [1usize << 40, 1 << 62, usize::MAX] {
+            for mode in [ResampleMode::NoReplacement, ResampleMode::PointNet] {
+                let err = resample(10, num_point, 0, mode).unwrap_err();
+                assert!(matches!(err, Error::OutOfMemory { .. }), "{err:?}");
+                let text = err.to_string();
+                assert!(text.contains(&format!("num_point = {num_point}")), "{text}");
+            }
+        }
+        // A huge cloud drawn down to a few points needs no big buffer.
+        assert_eq!(resample(1 << 40, 3, 0, ResampleMode::NoReplacement).unwrap().len(), 3);
     }
 
     #[test]

@@ -12,7 +12,7 @@ use rand::Rng;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::{parallel, random};
+use crate::{memory, parallel, random};
 
 /// Samples per parallel chunk; chunk `c` draws from generator stream `c`,
 /// so the result is the same for any number of threads.
@@ -47,9 +47,10 @@ pub fn sample_surface(
         }
         Ok(Vector3::from(vertices[v as usize]))
     };
-    let mut corners = Vec::with_capacity(faces.len());
-    let mut normals = Vec::with_capacity(faces.len());
-    let mut cumulative = Vec::with_capacity(faces.len());
+    let per_face = || format!("sample_surface's working memory for a mesh of {} faces", faces.len());
+    let mut corners = memory::try_with_capacity(faces.len(), per_face)?;
+    let mut normals = memory::try_with_capacity(faces.len(), per_face)?;
+    let mut cumulative = memory::try_with_capacity(faces.len(), per_face)?;
     let mut total = 0.0f64;
     for f in 0..faces.len() {
         let (a, b, c) = (vertex(f, 0)?, vertex(f, 1)?, vertex(f, 2)?);
@@ -69,10 +70,14 @@ pub fn sample_surface(
         )));
     }
 
+    // The three outputs together, 32 bytes a sample, are checked first, so a
+    // request that fits each alone but not all three is refused up front.
+    let what = || format!("sample_surface: n = {n} samples (points, normals, face indices)");
+    memory::check_request::<([f32; 3], [f32; 3], i64)>(n, what)?;
     let mut out = SurfaceSamples {
-        points: vec![[0.0; 3]; n],
-        normals: vec![[0.0; 3]; n],
-        face_index: vec![0; n],
+        points: memory::try_vec(n, [0.0; 3], what)?,
+        normals: memory::try_vec(n, [0.0; 3], what)?,
+        face_index: memory::try_vec(n, 0, what)?,
     };
     parallel::install(|| {
         out.points
@@ -151,6 +156,16 @@ mod tests {
         parallel::set_num_threads(3).unwrap();
         let three = sample_surface(&v, &f, 3 * CHUNK + 17, 2).unwrap();
         assert_eq!(one, three);
+    }
+
+    #[test]
+    fn a_sample_count_beyond_the_machine_is_an_error_not_an_abort() {
+        let (v, f) = two_panels();
+        for n in [1usize << 40, 1 << 62, usize::MAX] {
+            let err = sample_surface(&v, &f, n, 0).unwrap_err();
+            assert!(matches!(err, Error::OutOfMemory { .. }), "{err:?}");
+            assert!(err.to_string().contains(&format!("n = {n} samples")), "{err}");
+        }
     }
 
     #[test]
