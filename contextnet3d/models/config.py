@@ -7,16 +7,13 @@ import functools
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from contextnet3d.layers.inputs import check_count, is_pow2
 from contextnet3d.layers.recalibration import GateKind
 
 Task = Literal["cls", "semseg", "partseg"]
 
 ROOT = 0
 """Node size meaning "the whole cloud" (the k-d root) in ``aggregation_node_sizes``."""
-
-
-def is_pow2(n: int) -> bool:
-    return n >= 1 and (n & (n - 1)) == 0
 
 
 @dataclass(frozen=True)
@@ -82,12 +79,10 @@ class ContextNetConfig:
     def __post_init__(self) -> None:
         if self.task not in ("cls", "semseg", "partseg"):
             raise ValueError(f"task must be 'cls', 'semseg' or 'partseg', got {self.task!r}")
-        if self.num_classes < 1 or self.in_channels < 1:
-            raise ValueError(
-                f"num_classes and in_channels must be >= 1, got {self.num_classes}, {self.in_channels}"
-            )
-        if self.task == "partseg" and self.num_categories < 1:
-            raise ValueError(f"partseg needs num_categories >= 1, got {self.num_categories}")
+        for name in ("num_classes", "in_channels"):
+            check_count(getattr(self, name), name)
+        if self.task == "partseg":
+            check_count(self.num_categories, "num_categories")
         rf = self.receptive_fields
         n_levels = len(rf)
         if n_levels < 1 or not all(is_pow2(r) and r >= 2 for r in rf):

@@ -12,47 +12,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from contextnet3d.layers.dense_level import DenseLevelMLP
+from contextnet3d.layers.inputs import category_one_hot, check_points
 from contextnet3d.layers.non_local import NonLocalRegions
 from contextnet3d.layers.recalibration import RegionRecalibration
 from contextnet3d.layers.tree_linear import TreeLinear
 from contextnet3d.layers.tree_ops import tree_max_pool
-from contextnet3d.models.config import ROOT, ContextNetConfig, is_pow2
-
-
-def check_points(points: Tensor, in_channels: int, min_points: int, *, model: str) -> None:
-    """Raises ValueError, naming the shape received and the fix, for unusable input."""
-    shape = tuple(points.shape)
-    if points.dim() != 3:
-        raise ValueError(
-            f"{model} expects points of shape (B, N, C) (channels last), got shape {shape}; "
-            "add a batch dimension with points.unsqueeze(0) or move channels last with "
-            "points.transpose(1, 2)"
-        )
-    _, n, c = shape
-    if c != in_channels:
-        raise ValueError(
-            f"{model} was built for {in_channels} channels per point, got shape {shape} "
-            f"(C = {c}); pass tensors (B, N, {in_channels}) or build the model with "
-            f"in_channels={c}"
-        )
-    if not is_pow2(n):
-        lo = 1 << max(n.bit_length() - 1, 0)
-        raise ValueError(
-            f"{model} needs N = 2^D points per cloud (a balanced k-d tree), got shape "
-            f"{shape} (N = {n}); resample each cloud to {lo} or {lo * 2} points "
-            "(contextnet3d.resample) and put them in k-d order (contextnet3d.kd_order)"
-        )
-    if n < min_points:
-        raise ValueError(
-            f"{model} needs at least {min_points} points per cloud (its largest k-d "
-            f"region), got shape {shape} (N = {n}); resample to N >= {min_points} or "
-            "choose smaller receptive_fields / aggregation_node_sizes"
-        )
+from contextnet3d.models.config import ROOT, ContextNetConfig
 
 
 class FeatureLevel(nn.Module):
@@ -260,7 +228,13 @@ class ContextNet3D(nn.Module):
             (B, num_classes) for ``cls``; (B, N, num_classes) for ``semseg`` / ``partseg``.
         """
         cfg = self.config
-        check_points(points, cfg.in_channels, cfg.min_points, model=f"ContextNet3D({cfg.task})")
+        check_points(
+            points,
+            cfg.in_channels,
+            cfg.min_points,
+            model=f"ContextNet3D({cfg.task})",
+            dtype=self.classifier.weights[0].dtype,
+        )
         extra: list[Tensor] = []
         if cfg.task == "partseg":
             extra.append(self._one_hot(category, points))
@@ -279,21 +253,3 @@ class ContextNet3D(nn.Module):
     def _one_hot(self, category: Tensor | None, points: Tensor) -> Tensor:
         return category_one_hot(category, points, self.config.num_categories)
 
-
-def category_one_hot(category: Tensor | None, points: Tensor, num_categories: int) -> Tensor:
-    """The (B, 1, K) one-hot object category that part segmentation networks take
-    beside their features, after checking ``category`` is (B,) int64 in [0, K)."""
-    k = num_categories
-    b = points.shape[0]
-    if category is None or category.shape != (b,) or category.dtype != torch.int64:
-        got = None if category is None else (tuple(category.shape), category.dtype)
-        raise ValueError(
-            f"part segmentation needs category, an int64 tensor of shape ({b},) with "
-            f"values in [0, {k}), got {got}"
-        )
-    if not torch.compiler.is_compiling() and bool(((category < 0) | (category >= k)).any()):
-        raise ValueError(
-            f"category values must lie in [0, {k}) (num_categories), got "
-            f"min {int(category.min())}, max {int(category.max())}"
-        )
-    return F.one_hot(category, k).to(points.dtype).unsqueeze(1)  # (B, 1, K)

@@ -7,6 +7,7 @@ from typing import Any
 
 from torch import nn
 
+from contextnet3d.layers.inputs import check_count
 from contextnet3d.models.config import PRESETS, ContextNetConfig
 from contextnet3d.models.contextnet import ContextNet3D
 from contextnet3d.models.pointnet import PointNetCls, PointNetPartSeg, PointNetSemSeg
@@ -34,6 +35,9 @@ def model_config(
     """The resolved ``ContextNetConfig`` of a 3DContextNet preset with overrides."""
     if preset not in PRESETS:
         raise ValueError(f"unknown 3DContextNet preset {preset!r}; choose one of {sorted(PRESETS)}")
+    num_classes = check_count(num_classes, "num_classes")
+    if in_channels is not None:
+        in_channels = check_count(in_channels, "in_channels")
     fields = {f.name for f in dataclasses.fields(ContextNetConfig)}
     unknown = sorted(set(overrides) - fields)
     if unknown:
@@ -61,8 +65,9 @@ def build_model(
             tests), ``kd_baseline_*`` (the ablation's "baseline with k-d tree guided":
             local_cues, global_cues and progressive off), ``pointnet_cls``,
             ``pointnet_semseg``, ``pointnet_partseg`` (vanilla PointNet, no T-Nets).
-        num_classes: output classes.
-        in_channels: channels per point; None takes the preset's (3, or 9 for semseg).
+        num_classes: output classes, an int >= 1.
+        in_channels: channels per point, an int >= 1; None takes the preset's (3, or 9
+            for semseg).
         num_categories: object categories for part segmentation (3DContextNet and
             PointNet alike).
         **overrides: any ``ContextNetConfig`` field (e.g. ``local_cues=False``), or for
@@ -72,7 +77,8 @@ def build_model(
         cls, default_channels = _POINTNET[preset]
         if cls is PointNetPartSeg:
             overrides = {"num_categories": num_categories, **overrides}
-        return cls(num_classes, in_channels or default_channels, **overrides)
+        channels = default_channels if in_channels is None else in_channels
+        return cls(num_classes, channels, **overrides)
     return ContextNet3D(
         model_config(
             preset,

@@ -21,7 +21,7 @@ from torch import Tensor, nn
 
 from contextnet3d.layers.tree_linear import TreeLinear
 from contextnet3d.layers.tree_ops import tree_max_pool
-from contextnet3d.models.contextnet import category_one_hot, check_points
+from contextnet3d.layers.inputs import category_one_hot, check_count, check_points
 
 
 def _stack(c_in: int, widths: Sequence[int]) -> tuple[nn.ModuleList, int]:
@@ -52,6 +52,8 @@ class PointNetCls(nn.Module):
         dropout: float = 0.3,
     ) -> None:
         super().__init__()
+        num_classes = check_count(num_classes, "num_classes")
+        in_channels = check_count(in_channels, "in_channels")
         self.in_channels = in_channels
         self.point_mlp, c = _stack(in_channels, point_widths)
         self.fcs, c = _stack(c, fc_widths)
@@ -60,7 +62,9 @@ class PointNetCls(nn.Module):
 
     def forward(self, points: Tensor) -> Tensor:
         """Args: points (B, N, C). Returns: (B, num_classes) logits."""
-        check_points(points, self.in_channels, 1, model="PointNetCls")
+        check_points(
+            points, self.in_channels, 1, model="PointNetCls", dtype=self.classifier.weights[0].dtype
+        )
         x = points
         for layer in self.point_mlp:
             x = layer([x])
@@ -92,6 +96,8 @@ class PointNetSemSeg(nn.Module):
         dropout: float = 0.3,
     ) -> None:
         super().__init__()
+        num_classes = check_count(num_classes, "num_classes")
+        in_channels = check_count(in_channels, "in_channels")
         self.in_channels = in_channels
         self.point_mlp, c_point = _stack(in_channels, point_widths)
         self.global_mlp, c_global = _stack(c_point, global_widths)
@@ -103,7 +109,9 @@ class PointNetSemSeg(nn.Module):
 
     def forward(self, points: Tensor) -> Tensor:
         """Args: points (B, N, C). Returns: (B, N, num_classes) logits."""
-        check_points(points, self.in_channels, 1, model="PointNetSemSeg")
+        check_points(
+            points, self.in_channels, 1, model="PointNetSemSeg", dtype=self.classifier.weights[0].dtype
+        )
         x = points
         for layer in self.point_mlp:
             x = layer([x])
@@ -139,8 +147,10 @@ class PointNetPartSeg(nn.Module):
         dropout: float = 0.2,
     ) -> None:
         super().__init__()
+        num_classes = check_count(num_classes, "num_classes")
+        in_channels = check_count(in_channels, "in_channels")
         self.in_channels = in_channels
-        self.num_categories = num_categories
+        self.num_categories = num_categories = check_count(num_categories, "num_categories")
         self.point_mlp, c_global = _stack(in_channels, point_widths)
         # The global feature and the category are one vector per cloud: their
         # products are taken once per cloud, not once per point.
@@ -153,7 +163,9 @@ class PointNetPartSeg(nn.Module):
     def forward(self, points: Tensor, category: Tensor | None = None) -> Tensor:
         """Args: points (B, N, C); category (B,) int64 object category.
         Returns: (B, N, num_classes) logits."""
-        check_points(points, self.in_channels, 1, model="PointNetPartSeg")
+        check_points(
+            points, self.in_channels, 1, model="PointNetPartSeg", dtype=self.classifier.weights[0].dtype
+        )
         one_hot = category_one_hot(category, points, self.num_categories)
         skips = []
         x = points
