@@ -1,7 +1,9 @@
 //! Times `kd_order` on one cloud at a time (one thread), best of many runs:
 //! 4096 uniform random points (no ties) and 4096 points of a 1 m block
 //! rounded to millimetres, S3DIS's precision (ties on every axis, so the
-//! tie-break by the other coordinates has work to do).
+//! tie-break by the other coordinates has work to do), and 4096 points of a
+//! floor (z = 0 for all: the worst case, one run of ties the size of the
+//! cloud).
 //!
 //!     cargo run --release -p contextnet3d-core --example kd_profile
 use contextnet3d_core::kd_order::kd_order;
@@ -25,6 +27,8 @@ fn main() {
     let rounded: Vec<[f32; 3]> = (0..4096)
         .map(|_| [millimetre(rng.random()), millimetre(rng.random()), millimetre(rng.random::<f32>() * 0.3)])
         .collect();
+    let floor: Vec<[f32; 3]> = rounded.iter().map(|p| [p[0], p[1], 0.0]).collect();
     println!("uniform 4096:    {:.4} ms", best_ms(&uniform, 400));
     println!("millimetre 4096: {:.4} ms", best_ms(&rounded, 400));
+    println!("floor 4096:      {:.4} ms", best_ms(&floor, 400));
 }

@@ -49,42 +49,60 @@ const fn other_axes(axis: usize) -> [usize; 2] {
     }
 }
 
-/// Reusable buffers for ordering one cloud (about 37 bytes a point).
+/// Reusable buffers for ordering one cloud (37 bytes a point, 45 with long
+/// runs of ties).
 ///
 /// The algorithm presorts the points once per axis and then, level by level,
 /// splits every node with stable partitions of those sorted lists, so no
 /// comparison is made after the presort:
 ///
 /// * each node's range of `sorted[a]` holds its points ordered by the rule's
-///   key for axis a, (coordinate a, the other two coordinates, original
-///   index); hence min and max of every axis (the extents) are the range's
-///   first and last entries;
+///   key for axis a, (coordinate a, the other two coordinates in axis order,
+///   original index); hence min and max of every axis (the extents) are the
+///   range's first and last entries;
 /// * the left child of a node split on axis A is the first half of its
 ///   `sorted[A]` range, exactly the rule's order;
 /// * a stable partition of the two other lists by that membership keeps them
 ///   sorted within each child.
 ///
-/// The presort is a stable LSD radix sort over order-preserving integer keys
-/// of the axis (ties fall to the original index without comparing it), then
-/// a sort of each run of equal coordinates by the other two: on clouds
-/// without ties that second step is one scan, on millimetre data the runs are
-/// short.
+/// The presort carries the composite key without comparing it: a stable LSD
+/// radix sort per axis over order-preserving integer keys gives each axis's
+/// order by (coordinate, index) and, in one scan, each point's dense rank on
+/// that axis (equal coordinates, equal rank). An axis without ties is then
+/// in the rule's order already; on one with short runs of ties (millimetre
+/// data), each run is sorted where it lies by (rank o1, rank o2, index)
+/// packed into one u64; one with long runs (a floor) takes two stable
+/// counting sorts by rank, LSD style: the (o2, index) order sorted by rank
+/// o1, then by rank a. Clouds of distinct coordinates pay only the rank scans.
 #[derive(Default)]
 struct Scratch {
-    /// `keys[a][i]`: sortable bits of point i's coordinate a.
-    keys: [Vec<u32>; 3],
+    /// Per axis: the sortable bits of each point's coordinate, then (after
+    /// the radix sort) its dense rank on that axis.
+    ranks: [Vec<u32>; 3],
     sorted: [Vec<u32>; 3],
     next: [Vec<u32>; 3],
+    /// The (o1, o2, index) order of the axis being presorted.
+    by_others: Vec<u32>,
+    /// Counting-sort buckets, one per distinct rank.
+    counts: Vec<u32>,
     /// 0 where the point goes to the left child of its node, 1 to the right.
     side: Vec<u8>,
 }
 
 impl Scratch {
-    /// Sizes every buffer for a cloud of `n` points.
+    /// Sizes the buffers of the counting sorts, which clouds without long
+    /// runs of ties never touch (so they are not allocated for them).
+    fn reserve_counting(&mut self, n: usize) -> Result<()> {
+        let what = || format!("kd_order's working memory for a cloud of {n} points");
+        memory::try_resize(&mut self.by_others, n, 0, what)?;
+        memory::try_resize(&mut self.counts, n, 0, what)
+    }
+
+    /// Sizes every other buffer for a cloud of `n` points.
     fn reserve(&mut self, n: usize) -> Result<()> {
         let what = || format!("kd_order's working memory for a cloud of {n} points");
         for axis in 0..3 {
-            memory::try_resize(&mut self.keys[axis], n, 0, what)?;
+            memory::try_resize(&mut self.ranks[axis], n, 0, what)?;
             memory::try_resize(&mut self.sorted[axis], n, 0, what)?;
             memory::try_resize(&mut self.next[axis], n, 0, what)?;
         }
@@ -129,29 +147,146 @@ fn radix_sort_indices(keys: &[u32], out: &mut Vec<u32>, spare: &mut Vec<u32>) {
     }
 }
 
-/// Reorders each run of equal `keys[axis]` in `sorted` (ordered by that
-/// coordinate, then index) by the other two coordinates, then index: the
-/// rule's full key.
-fn break_ties_by_other_axes(keys: &[Vec<u32>; 3], axis: usize, sorted: &mut [u32]) {
-    let primary = &keys[axis];
+/// Replaces each point's sortable key by its dense rank, walking `sorted`
+/// (the points in key order); returns the number of distinct keys and the
+/// longest run of equal keys.
+fn keys_to_dense_ranks(keys: &mut [u32], sorted: &[u32]) -> (usize, usize) {
+    let (mut rank, mut run, mut longest) = (0u32, 0usize, 0usize);
+    let mut previous = keys[sorted[0] as usize];
+    for &i in sorted {
+        let key = keys[i as usize];
+        let new_value = key != previous;
+        rank += u32::from(new_value);
+        run = if new_value { 1 } else { run + 1 };
+        longest = longest.max(run);
+        previous = key;
+        keys[i as usize] = rank;
+    }
+    (rank as usize + 1, longest)
+}
+
+/// Stable counting sort of the indices in `src` by `ranks` (values below
+/// `distinct`) into `dst`.
+fn counting_sort_by_rank(src: &[u32], ranks: &[u32], distinct: usize, counts: &mut [u32], dst: &mut [u32]) {
+    let counts = &mut counts[..distinct];
+    counts.fill(0);
+    for &i in src {
+        counts[ranks[i as usize] as usize] += 1;
+    }
+    let mut start = 0u32;
+    for c in counts.iter_mut() {
+        let count = *c;
+        *c = start;
+        start += count;
+    }
+    for &i in src {
+        let slot = &mut counts[ranks[i as usize] as usize];
+        dst[*slot as usize] = i;
+        *slot += 1;
+    }
+}
+
+/// Ranks and indices of clouds up to 2^21 points fit 21 bits each, so a
+/// point's (rank o1, rank o2, index) packs into one u64.
+const PACK_BITS: u32 = 21;
+
+/// Runs of ties up to this long can be sorted where they lie; longer ones (a
+/// floor: one z for every point) go through the counting sorts instead.
+const LONGEST_RUN_SORTED_IN_PLACE: usize = 256;
+
+/// Ties are rare (runs sorted where they lie) when fewer than one point in
+/// this many repeats a coordinate of another: 4096 uniform random floats
+/// (a tie or two per axis), not millimetre data (most points tie).
+const RARE_TIES: usize = 16;
+
+/// Sorts each run of equal `ranks[axis]` in `sorted` (a list in (axis,
+/// index) order) by (rank o1, rank o2, index): the rule's order.
+fn sort_tie_runs(sorted: &mut [u32], ranks: &[Vec<u32>; 3], axis: usize) {
     let [first, second] = other_axes(axis);
-    let (first, second) = (&keys[first], &keys[second]);
-    let tie_key = |i: u32| (u64::from(first[i as usize]) << 32) | u64::from(second[i as usize]);
+    let (primary, first, second) = (&ranks[axis], &ranks[first], &ranks[second]);
+    let mut packed = [0u64; LONGEST_RUN_SORTED_IN_PLACE];
     let mut start = 0;
     while start < sorted.len() {
-        let value = primary[sorted[start] as usize];
+        let rank = primary[sorted[start] as usize];
         let mut end = start + 1;
-        while end < sorted.len() && primary[sorted[end] as usize] == value {
+        while end < sorted.len() && primary[sorted[end] as usize] == rank {
             end += 1;
         }
         if end - start > 1 {
-            // The run is in index order; an unstable sort on (key, index) is
-            // deterministic, since no two points share an index, and needs
-            // no buffer.
-            sorted[start..end].sort_unstable_by_key(|&i| (tie_key(i), i));
+            let run = &mut sorted[start..end];
+            let keys = &mut packed[..run.len()];
+            for (key, &i) in keys.iter_mut().zip(run.iter()) {
+                let i = i as usize;
+                *key = (u64::from(first[i]) << (2 * PACK_BITS)) | (u64::from(second[i]) << PACK_BITS) | i as u64;
+            }
+            keys.sort_unstable();
+            for (slot, &key) in run.iter_mut().zip(keys.iter()) {
+                *slot = (key & ((1 << PACK_BITS) - 1)) as u32;
+            }
         }
         start = end;
     }
+}
+
+/// Fills `scratch.sorted[a]`, for every axis, with the points in the rule's
+/// order for a node split on a: (coordinate a, the other two in axis order,
+/// index). See [`Scratch`] for how.
+fn presort(points: &[[f32; 3]], scratch: &mut Scratch) -> Result<()> {
+    let n = points.len();
+    let mut distinct = [0usize; 3];
+    let mut longest_run = [0usize; 3];
+    for axis in 0..3 {
+        let Scratch { ranks, sorted, next, .. } = &mut *scratch;
+        for (key, p) in ranks[axis].iter_mut().zip(points) {
+            *key = sortable_bits(p[axis]);
+        }
+        radix_sort_indices(&ranks[axis], &mut sorted[axis], &mut next[axis]);
+        (distinct[axis], longest_run[axis]) = keys_to_dense_ranks(&mut ranks[axis], &sorted[axis]);
+    }
+    let packs = n <= 1 << PACK_BITS;
+    // Sorting runs where they lie costs a scan plus the tied points; the
+    // counting sorts two passes over all points: the first wins only when
+    // ties are rare.
+    let in_place = |axis: usize| {
+        packs && longest_run[axis] <= LONGEST_RUN_SORTED_IN_PLACE && (n - distinct[axis]) * RARE_TIES < n
+    };
+    // First the axes whose runs are long, through two counting sorts by rank
+    // (LSD: the (o2, index) order by rank o1, then by rank a) into `next`:
+    // they read the other axes' (coordinate, index) lists, so those stay as
+    // they are until every such axis is done.
+    let mut counted = [false; 3];
+    if (0..3).any(|axis| distinct[axis] < n && !in_place(axis)) {
+        scratch.reserve_counting(n)?;
+    }
+    let Scratch { ranks, sorted, next, by_others, counts, .. } = scratch;
+    for axis in 0..3 {
+        if distinct[axis] == n || in_place(axis) {
+            continue;
+        }
+        let [first, second] = other_axes(axis);
+        // (first, second, index): when first has no ties, its own list.
+        let others_order: &[u32] = if distinct[first] == n {
+            &sorted[first]
+        } else {
+            counting_sort_by_rank(&sorted[second], &ranks[first], distinct[first], counts, by_others);
+            &by_others[..]
+        };
+        counting_sort_by_rank(others_order, &ranks[axis], distinct[axis], counts, &mut next[axis]);
+        counted[axis] = true;
+    }
+    // Then short runs of ties, sorted where they lie; an axis without ties
+    // already is in the rule's order.
+    for axis in 0..3 {
+        if distinct[axis] < n && !counted[axis] {
+            sort_tie_runs(&mut sorted[axis], ranks, axis);
+        }
+    }
+    for axis in 0..3 {
+        if counted[axis] {
+            std::mem::swap(&mut sorted[axis], &mut next[axis]);
+        }
+    }
+    Ok(())
 }
 
 /// Copies `src` into `dst`, the indices with `side == 0` first, each side in
@@ -208,16 +343,8 @@ fn order_cloud_into(points: &[[f32; 3]], order: &mut [u32], scratch: &mut Scratc
         return Ok(());
     }
     scratch.reserve(n)?;
-    let Scratch { keys, sorted, next, side } = scratch;
-    for (axis, axis_keys) in keys.iter_mut().enumerate() {
-        for (key, p) in axis_keys.iter_mut().zip(points) {
-            *key = sortable_bits(p[axis]);
-        }
-    }
-    for axis in 0..3 {
-        radix_sort_indices(&keys[axis], &mut sorted[axis], &mut next[axis]);
-        break_ties_by_other_axes(keys, axis, &mut sorted[axis]);
-    }
+    presort(points, scratch)?;
+    let Scratch { ranks, sorted, next, side, .. } = scratch;
 
     let mut size = n;
     while size > 2 {
@@ -246,7 +373,8 @@ fn order_cloud_into(points: &[[f32; 3]], order: &mut [u32], scratch: &mut Scratc
     }
     // Nodes of two points: the pair in the order of their own split axis.
     // Both points come straight from one list: for two points the extent is
-    // |p - q| per axis, and the rule's key order a single comparison.
+    // |p - q| per axis, and the rule's key order a single comparison (of
+    // ranks, which order and tie exactly as the coordinates do).
     for (pair, out) in sorted[0].chunks_exact(2).zip(order.chunks_exact_mut(2)) {
         let (i, j) = (pair[0], pair[1]);
         let (p, q) = (points[i as usize], points[j as usize]);
@@ -258,8 +386,14 @@ fn order_cloud_into(points: &[[f32; 3]], order: &mut [u32], scratch: &mut Scratc
             }
         }
         let [first, second] = other_axes(axis);
-        let key = |k: u32| (keys[axis][k as usize], keys[first][k as usize], keys[second][k as usize], k);
-        if key(i) <= key(j) {
+        let (i_, j_) = (i as usize, j as usize);
+        let i_first = ranks[axis][i_]
+            .cmp(&ranks[axis][j_])
+            .then_with(|| ranks[first][i_].cmp(&ranks[first][j_]))
+            .then_with(|| ranks[second][i_].cmp(&ranks[second][j_]))
+            .then(i.cmp(&j))
+            .is_le();
+        if i_first {
             out.copy_from_slice(&[i, j]);
         } else {
             out.copy_from_slice(&[j, i]);
@@ -464,6 +598,36 @@ mod tests {
         // y) goes left with 1, and 0 (tied with 1 on x, higher y) goes right.
         let points = [[0.1f32, 0.5, 0.0], [0.1, 0.2, 0.0], [0.0, 0.9, 0.0], [0.0, 0.0, 5.0]];
         assert_eq!(kd_order(&points).unwrap(), vec![1, 2, 0, 3]);
+    }
+
+    /// Every way the presort can take: no ties; rare ties (runs sorted where
+    /// they lie); long runs (counting sorts); and an axis of each kind at once.
+    #[test]
+    fn every_presort_path_matches_the_reference() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut random = |n: usize| -> Vec<[f32; 3]> {
+            (0..n).map(|_| [rng.random::<f32>(), rng.random::<f32>(), rng.random::<f32>()]).collect()
+        };
+        let distinct = random(1024);
+        let mut rare = distinct.clone();
+        for k in 0..20 {
+            rare[k * 7][0] = rare[k * 7 + 1][0]; // a few ties on x
+            rare[k * 11 + 3][2] = rare[5][2]; // one run of 20 on z
+        }
+        rare[100] = rare[200]; // and an exact repeat
+        let mut floor = distinct.clone();
+        for p in &mut floor {
+            p[2] = 0.25; // one run of every point on z
+        }
+        floor[9][0] = floor[10][0]; // a rare tie on x beside it
+        let mut millimetre = random(1024);
+        for p in &mut millimetre {
+            *p = p.map(|v| (v * 100.0).round() / 100.0);
+        }
+        for (name, points) in [("distinct", distinct), ("rare", rare), ("floor", floor), ("millimetre", millimetre)] {
+            assert_eq!(kd_order(&points).unwrap(), reference(&points), "{name}");
+        }
     }
 
     #[test]

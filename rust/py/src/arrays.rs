@@ -109,30 +109,33 @@ pub fn index_text(flat: usize, shape: &[usize]) -> String {
 /// 2**64, which `except ValueError` misses and which names no argument).
 /// Callers cast the result to the type whose range they gave.
 pub fn whole_number(value: &Bound<'_, PyAny>, name: &str, minimum: i128, maximum: i128) -> PyResult<i128> {
-    let wanted = if minimum == 0 { "a non-negative whole number".to_owned() } else { format!("a whole number >= {minimum}") };
-    let out_of_range = |shown: String| PyValueError::new_err(format!("{name} must be {wanted} (at most {maximum}), got {shown}"));
-    let type_name = || value.get_type().name().map_or_else(|_| "?".into(), |n| n.to_string());
     if value.is_instance_of::<pyo3::types::PyBool>() {
         return Err(PyTypeError::new_err(format!("{name} must be an integer, got a bool ({value})")));
     }
-    let number: i128 = match value.extract::<i128>() {
-        Ok(n) => n,
+    match value.extract::<i128>() {
+        Ok(number) => in_range(number, name, minimum, maximum),
         Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(value.py()) => {
-            return Err(out_of_range(value.to_string()));
+            Err(out_of_range(&value.to_string(), name, minimum, maximum))
         }
-        Err(_) => return Err(PyTypeError::new_err(format!("{name} must be an integer, got {} ({value})", type_name()))),
-    };
-    in_range(number, name, minimum, maximum).map_err(|_| out_of_range(number.to_string()))
+        Err(_) => Err(PyTypeError::new_err(format!(
+            "{name} must be an integer, got {} ({value})",
+            value.get_type().name().map_or_else(|_| "?".into(), |n| n.to_string())
+        ))),
+    }
 }
 
 /// `number` if it lies in `[minimum, maximum]`, else [`whole_number`]'s
 /// `ValueError` (for arguments with a default, which pyo3 extracts itself).
 pub fn in_range(number: i128, name: &str, minimum: i128, maximum: i128) -> PyResult<i128> {
     if number < minimum || number > maximum {
-        let wanted = if minimum == 0 { "a non-negative whole number".to_owned() } else { format!("a whole number >= {minimum}") };
-        return Err(PyValueError::new_err(format!("{name} must be {wanted} (at most {maximum}), got {number}")));
+        return Err(out_of_range(&number.to_string(), name, minimum, maximum));
     }
     Ok(number)
+}
+
+fn out_of_range(shown: &str, name: &str, minimum: i128, maximum: i128) -> PyErr {
+    let wanted = if minimum == 0 { "a non-negative whole number".to_owned() } else { format!("a whole number >= {minimum}") };
+    PyValueError::new_err(format!("{name} must be {wanted} (at most {maximum}), got {shown}"))
 }
 
 /// [`whole_number`] for a count, as usize.
