@@ -8,6 +8,11 @@ import numpy.typing as npt
 
 __all__ = [
     "DataFormatError",
+    "LockedOutput",
+    "check_block_arguments",
+    "check_disk",
+    "check_paths",
+    "check_threads",
     "collect_room",
     "farthest_point_sample",
     "find_rooms",
@@ -15,12 +20,14 @@ __all__ = [
     "load_room",
     "num_threads",
     "random_blocks",
+    "read_prepared_header",
     "read_room_file",
     "resample",
     "room_blocks",
     "sample_surface",
     "set_num_threads",
     "split_room",
+    "verify_prepared",
 ]
 
 class DataFormatError(ValueError):
@@ -107,14 +114,54 @@ def random_blocks(
 def find_rooms(input: str, *, areas: list[int] = ...) -> list[tuple[str, str, str, bool]]:
     """(area, name, path, cached) of every room under a raw tree, an Area folder or a collect output."""
 
+class LockedOutput:
+    """The lock on an output folder, held until release() or the end of a with block."""
+
+    def __new__(cls, out: str, *, wait: bool = False) -> LockedOutput: ...
+    @property
+    def path(self) -> str: ...
+    def release(self) -> None: ...
+    def __enter__(self) -> LockedOutput: ...
+    def __exit__(self, *_exc: object) -> bool: ...
+
+def read_prepared_header(path: str, kind: str) -> dict[str, Any]:
+    """Checked header of a .room/.blocks file: arrays (name, dtype, shape, offset) and meta lines."""
+
+def verify_prepared(path: str, kind: str) -> None:
+    """Reads every array of a prepared file once and checks it against its checksum."""
+
+def check_block_arguments(
+    *,
+    block_size: float,
+    stride: float,
+    num_point: int,
+    min_points: int,
+    seed: int,
+    sampling: str,
+    features: str,
+    flags: bool = False,
+) -> None:
+    """Checks a run's block parameters as contextnet3d-blocks split does."""
+
+def check_threads(threads: int, *, flags: bool = False) -> int:
+    """Checks a thread count (>= 1)."""
+
+def check_paths(raw: str, out: str) -> None:
+    """Checks RAW (a folder of rooms) and OUT (not a file) before a run."""
+
+def check_disk(
+    rooms: list[tuple[str, str, str, bool]], out: str, *, split: tuple[float, float, int, int] | None = None
+) -> None:
+    """Refuses a run whose estimated output exceeds OUT's free disk."""
+
 def collect_room(
-    room: tuple[str, str, str, bool], out: str, *, on_bad_line: str = "error"
+    room: tuple[str, str, str, bool], out: LockedOutput, *, on_bad_line: str = "error"
 ) -> dict[str, Any]:
     """Caches one room as out/<area>/<room>.room; the outcome as a dict."""
 
 def split_room(
     room: tuple[str, str, str, bool],
-    out: str,
+    out: LockedOutput,
     *,
     block_size: float,
     stride: float,

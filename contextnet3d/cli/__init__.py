@@ -3,7 +3,8 @@ and registers its subcommands on the parser; ``main`` returns the exit code.
 
 Exit codes (the same as ``contextnet3d-blocks``): 0 done; 1 some rooms failed
 on their data (the others were prepared); 2 bad arguments; 3 a file or folder
-could not be read or written.
+could not be read or written, or another run holds OUT; 130 interrupted
+(Ctrl-C; rerun the same command to resume).
 """
 
 from __future__ import annotations
@@ -28,9 +29,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Exit code of a run stopped by Ctrl-C, as shells report SIGINT (128 + 2).
+EXIT_INTERRUPTED = 130
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.run(args))
+    try:
+        return int(args.run(args))
+    except KeyboardInterrupt:
+        # Every file under a final name is whole and the output lock is
+        # released with the process, so the same command picks up from here.
+        print("\ninterrupted; rerun the same command to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import argparse
 import sys
 from typing import Any
 
-from contextnet3d import DataFormatError, set_num_threads
+from contextnet3d import DataFormatError, _native, set_num_threads
 
 EXIT_DATA, EXIT_USAGE, EXIT_IO = 1, 2, 3
 #: Report entries printed at the end of a run (all are in OUT/report.tsv).
@@ -54,6 +54,8 @@ def register(datasets: Any) -> None:
                    help="only parse rooms into OUT/Area_N/<room>.room (memory-mappable), no blocks")  # fmt: skip
     p.add_argument("--hdf5", metavar="DIR", help="also export PointNet's HDF5 layout to DIR (needs h5py)")
     p.add_argument("--threads", type=int, help="worker threads (default: every core)")
+    p.add_argument("--wait-for-lock", action="store_true",
+                   help="when another run is writing to OUT, wait for it to end (default: exit at once, naming it)")  # fmt: skip
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
@@ -62,18 +64,27 @@ def run(args: argparse.Namespace) -> int:
     from contextnet3d.s3dis import collect, export_hdf5, prepare
 
     try:
+        # The same checks, in the same words, as contextnet3d-blocks (both
+        # call the core), before anything is read or made.
         if args.threads is not None:
-            set_num_threads(args.threads)
+            set_num_threads(_native.check_threads(args.threads, flags=True))
+        if not args.collect:
+            _native.check_block_arguments(
+                block_size=args.block_size, stride=args.stride, num_point=args.num_point,
+                min_points=args.min_points, seed=args.seed, sampling=args.sampling,
+                features=args.features, flags=True,
+            )  # fmt: skip
         if args.collect:
             result = collect(args.raw, args.out, areas=args.areas, on_bad_line=args.on_bad_line,
-                             progress=not args.quiet, raise_on_failure=False)  # fmt: skip
+                             progress=not args.quiet, raise_on_failure=False,
+                             wait_for_lock=args.wait_for_lock)  # fmt: skip
         else:
             result = prepare(
                 args.raw, args.out,
                 block_size=args.block_size, stride=args.stride, num_point=args.num_point,
                 min_points=args.min_points, sampling=args.sampling, features=args.features,
                 seed=args.seed, areas=args.areas, on_bad_line=args.on_bad_line,
-                progress=not args.quiet, raise_on_failure=False,
+                progress=not args.quiet, raise_on_failure=False, wait_for_lock=args.wait_for_lock,
             )  # fmt: skip
         print(("collect: " if args.collect else "split: ") + result.summary())
         report = result.report

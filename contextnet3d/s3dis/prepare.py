@@ -115,25 +115,36 @@ def _run(
     out: str | os.PathLike[str],
     areas: Sequence[int] | None,
     progress: bool,
-    work: Callable[[tuple[str, str, str, bool], str], dict[str, Any]],
+    work: Callable[[tuple[str, str, str, bool], Any], dict[str, Any]],
     kind: str,
+    split: tuple[float, float, int, int] | None,
+    wait_for_lock: bool,
+    finish: Callable[[Preparation], None] | None = None,
 ) -> Preparation:
+    """The loop over rooms both jobs share: RAW and OUT checked, the rooms
+    found, the estimated output checked against the free disk, then OUT
+    locked for the whole run (another run into it, from Python or the CLI,
+    fails naming this one) while every room and the report are written."""
     out_path = Path(out)
-    out_path.mkdir(parents=True, exist_ok=True)
+    _native.check_paths(os.fspath(raw), os.fspath(out_path))
     sources = _native.find_rooms(os.fspath(raw), areas=list(areas or []))
+    _native.check_disk(sources, os.fspath(out_path), split=split)
     result = Preparation(out=out_path, kind=kind)
-    bar = tqdm(sources, unit="room", desc=kind, disable=not progress)
-    for source in bar:
-        bar.set_postfix_str(f"{source[0]}/{source[1]}")
-        try:
-            done = work(source, os.fspath(out_path))
-        except (DataFormatError, OSError) as error:
-            result.failures.append((f"{source[0]}/{source[1]}", error))
-            continue
-        if done["outcome"] == "redone":
-            bar.write(f"{done['area']}/{done['name']}: redone ({done['reason']})")
-        result.rooms.append(done)
-    _write_report(out_path, result.rooms)
+    with _native.LockedOutput(os.fspath(out_path), wait=wait_for_lock) as lock:
+        bar = tqdm(sources, unit="room", desc=kind, disable=not progress)
+        for source in bar:
+            bar.set_postfix_str(f"{source[0]}/{source[1]}")
+            try:
+                done = work(source, lock)
+            except (DataFormatError, OSError) as error:
+                result.failures.append((f"{source[0]}/{source[1]}", error))
+                continue
+            if done["outcome"] == "redone":
+                bar.write(f"{done['area']}/{done['name']}: redone ({done['reason']})")
+            result.rooms.append(done)
+        _write_report(out_path, result.rooms)
+        if finish is not None:
+            finish(result)
     return result
 
 
@@ -163,6 +174,7 @@ def prepare(
     on_bad_line: Literal["error", "skip"] = "error",
     progress: bool = True,
     raise_on_failure: bool = True,
+    wait_for_lock: bool = False,
 ) -> Preparation:
     """Cuts every room under ``raw`` into blocks: ``out/Area_N/<room>.blocks``
     (one shard per room), ``out/manifest.parquet`` (one row per block: area,
@@ -173,7 +185,14 @@ def prepare(
     or an output of :func:`collect`. Rooms run one at a time (each in parallel
     inside), so memory is bounded by the largest room. Every file is written
     under a temporary name and renamed; a rerun keeps rooms already done with
-    the same parameters and redoes damaged or stale ones.
+    the same parameters from the same input files (names, sizes, modification
+    times) whose every array matches its checksum, and redoes the others.
+
+    One run at a time writes into ``out``: it is locked for the run (the
+    ``contextnet3d-blocks`` CLI takes the same lock). Another run there makes
+    this one fail at once naming it, or wait with ``wait_for_lock=True``.
+    Arguments, RAW and OUT are checked before any work, and a run whose
+    estimated output exceeds the free disk is refused.
 
     A room that fails does not stop the others; with ``raise_on_failure`` the
     failures are raised together at the end (after the manifest of the rooms
@@ -181,16 +200,24 @@ def prepare(
     :func:`contextnet3d.s3dis.room_blocks`.
     """
 
-    def work(source: tuple[str, str, str, bool], out_dir: str) -> dict[str, Any]:
+    _native.check_block_arguments(
+        block_size=block_size, stride=stride, num_point=num_point, min_points=min_points,
+        seed=seed, sampling=sampling, features=features,
+    )  # fmt: skip
+
+    def work(source: tuple[str, str, str, bool], lock: Any) -> dict[str, Any]:
         return _native.split_room(
-            source, out_dir,
+            source, lock,
             block_size=block_size, stride=stride, num_point=num_point, min_points=min_points,
             sampling=sampling, features=features, seed=seed, on_bad_line=on_bad_line,
         )  # fmt: skip
 
-    result = _run(raw, out, areas, progress, work, "split")
-    result.manifest = _manifest(result.rooms)
-    write_atomically(result.out / MANIFEST, lambda p: result.manifest.write_parquet(p))
+    def write_manifest(result: Preparation) -> None:
+        result.manifest = _manifest(result.rooms)
+        write_atomically(result.out / MANIFEST, lambda p: result.manifest.write_parquet(p))
+
+    split = (block_size, stride, num_point, min_points)
+    result = _run(raw, out, areas, progress, work, "split", split, wait_for_lock, write_manifest)
     if raise_on_failure:
         _raise_failures(result)
     return result
@@ -204,15 +231,16 @@ def collect(
     on_bad_line: Literal["error", "skip"] = "error",
     progress: bool = True,
     raise_on_failure: bool = True,
+    wait_for_lock: bool = False,
 ) -> Preparation:
     """Parses every raw room once into ``out/Area_N/<room>.room``, binary and
     memory-mappable (:func:`read_room_file`); :func:`prepare` accepts ``out``
     as its input. Resumable like :func:`prepare`."""
 
-    def work(source: tuple[str, str, str, bool], out_dir: str) -> dict[str, Any]:
-        return _native.collect_room(source, out_dir, on_bad_line=on_bad_line)
+    def work(source: tuple[str, str, str, bool], lock: Any) -> dict[str, Any]:
+        return _native.collect_room(source, lock, on_bad_line=on_bad_line)
 
-    result = _run(raw, out, areas, progress, work, "collect")
+    result = _run(raw, out, areas, progress, work, "collect", None, wait_for_lock)
     if raise_on_failure:
         _raise_failures(result)
     return result
@@ -225,9 +253,18 @@ def read_room_file(path: str | os.PathLike[str]) -> Room:
     return Room(report=report, **fields)
 
 
-def read_shard(path: str | os.PathLike[str]) -> Blocks:
-    """The blocks of one ``.blocks`` shard, memory-mapped (read-only)."""
-    arrays, _ = read_container(path, "blocks")
+def read_shard(path: str | os.PathLike[str], *, verify: bool = True) -> Blocks:
+    """The blocks of one ``.blocks`` shard, memory-mapped (read-only).
+
+    Args:
+        path: the shard.
+        verify: first read every array once and compare it with its checksum
+            (a flipped byte is a DataFormatError naming the file and array).
+
+    Raises:
+        DataFormatError: a damaged shard (the message says to delete and re-create it).
+    """
+    arrays, _ = read_container(path, "blocks", verify=verify)
     return Blocks(
         features=arrays["features"], labels=arrays["labels"], indices=arrays["indices"],
         origins=arrays["origins"], counts=arrays["counts"],
@@ -243,13 +280,19 @@ class PreparedBlocks:
     """The blocks of a prepared folder, indexed by manifest row; shards are
     memory-mapped on first use, so a training loader touches only what it reads.
 
+    Each shard's checksums are verified once, when it is first opened
+    (``verify=False`` skips that; see docs/benchmarks.md for its cost).
+
     ``blocks[i]`` is ``(features float32 (num_point, 9), labels uint8 (num_point,))``,
     copies of the block's rows: writable, so ``torch.utils.data.DataLoader`` and
     in-place augmentation take them as they are, while the shard stays read-only.
     """
 
-    def __init__(self, out: str | os.PathLike[str], manifest: pl.DataFrame | None = None) -> None:
+    def __init__(
+        self, out: str | os.PathLike[str], manifest: pl.DataFrame | None = None, *, verify: bool = True
+    ) -> None:
         self.out = Path(out)
+        self.verify = verify
         self.manifest = load_manifest(out) if manifest is None else manifest
         self._shards: dict[str, Blocks] = {}
         self._shard = self.manifest["shard"].to_list()
@@ -260,7 +303,7 @@ class PreparedBlocks:
 
     def shard(self, name: str) -> Blocks:
         if name not in self._shards:
-            self._shards[name] = read_shard(self.out / name)
+            self._shards[name] = read_shard(self.out / name, verify=self.verify)
         return self._shards[name]
 
     def __getitem__(self, i: int) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8]]:

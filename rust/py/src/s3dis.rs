@@ -15,6 +15,7 @@ use pyo3::types::PyDict;
 
 use crate::arrays;
 use crate::errors::IntoPyResult;
+use crate::store::PyLockedOutput;
 
 type Report = Vec<(String, u64, &'static str, String, String)>;
 
@@ -237,25 +238,28 @@ fn done_dict(py: Python<'_>, done: RoomDone) -> PyResult<Bound<'_, PyDict>> {
     Ok(dict)
 }
 
-/// Caches one room as `<out>/<area>/<room>.room` (skipped when complete).
+/// Caches one room as `<out>/<area>/<room>.room` (skipped when complete);
+/// `out` is the folder's `LockedOutput`.
 #[pyfunction]
 #[pyo3(signature = (room, out, *, on_bad_line = "error"))]
-fn collect_room<'py>(py: Python<'py>, room: SourceTuple, out: PathBuf, on_bad_line: &str) -> PyResult<Bound<'py, PyDict>> {
+fn collect_room<'py>(py: Python<'py>, room: SourceTuple, out: PyRef<'py, PyLockedOutput>, on_bad_line: &str) -> PyResult<Bound<'py, PyDict>> {
     let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
     let room = source(room);
-    let done = py.detach(|| prepare::collect_room(&room, &out, policy)).into_py_result()?;
+    let out = out.held()?;
+    let done = py.detach(|| prepare::collect_room(&room, out, policy)).into_py_result()?;
     done_dict(py, done)
 }
 
 /// Cuts one room into `<out>/<area>/<room>.blocks` (skipped when complete
-/// with the same parameters, redone when damaged or stale).
+/// with the same parameters and input, redone when damaged or stale); `out`
+/// is the folder's `LockedOutput`.
 #[pyfunction]
 #[pyo3(signature = (room, out, *, block_size, stride, num_point, min_points, sampling, features, seed, on_bad_line = "error"))]
 #[allow(clippy::too_many_arguments)]
 fn split_room<'py>(
     py: Python<'py>,
     room: SourceTuple,
-    out: PathBuf,
+    out: PyRef<'py, PyLockedOutput>,
     block_size: f64,
     stride: f64,
     num_point: usize,
@@ -268,7 +272,8 @@ fn split_room<'py>(
     let options = block_options(block_size, stride, num_point, min_points, sampling, features, seed)?;
     let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
     let room = source(room);
-    let done = py.detach(|| prepare::split_room(&room, &out, &options, policy)).into_py_result()?;
+    let out = out.held()?;
+    let done = py.detach(|| prepare::split_room(&room, out, &options, policy)).into_py_result()?;
     done_dict(py, done)
 }
 

@@ -8,7 +8,7 @@ use std::time::Instant;
 use contextnet3d_core::s3dis::prepare;
 use contextnet3d_core::Result;
 
-use super::{finish, for_each_room, output_folder, RoomSelection};
+use super::{finish, for_each_room, RoomSelection};
 
 /// Parse raw rooms once into memory-mappable room files.
 #[derive(Debug, clap::Args)]
@@ -23,9 +23,8 @@ pub struct Args {
 
 pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
     let start = Instant::now();
-    let rooms = args.rooms.find(&args.raw)?;
-    let out = output_folder(&args.out)?;
+    let (rooms, out) = args.rooms.start(&args.raw, &args.out, None)?;
     let policy = args.rooms.policy();
     let (done, failed) = for_each_room(&rooms, quiet, |source| prepare::collect_room(source, &out, policy));
-    finish(&out, &done, &failed, "collect", start.elapsed().as_secs_f64())
+    finish(out.dir(), &done, &failed, "collect", start.elapsed().as_secs_f64())
 }

@@ -1,12 +1,14 @@
 //! The subcommands and what they share: options, the per-room loop, the
 //! summary and the report of repaired or skipped lines.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use contextnet3d_core::s3dis::output_lock::LockedOutput;
 use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone, RoomSource, Summary};
-use contextnet3d_core::s3dis::{Action, BadLinePolicy};
+use contextnet3d_core::s3dis::run_arguments::{self, Naming};
+use contextnet3d_core::s3dis::{Action, BadLinePolicy, BlockOptions};
 use contextnet3d_core::{parallel, Error, Result};
 
 use crate::{exit, progress};
@@ -21,8 +23,8 @@ mod stats;
 #[command(name = "contextnet3d-blocks", version, about, long_about = None)]
 pub struct Cli {
     /// Worker threads (default: CONTEXTNET3D_NUM_THREADS, else every core).
-    #[arg(long, global = true)]
-    threads: Option<usize>,
+    #[arg(long, global = true, allow_negative_numbers = true)]
+    threads: Option<i128>,
     /// No progress bar.
     #[arg(long, short, global = true)]
     quiet: bool,
@@ -56,12 +58,24 @@ struct RoomSelection {
     /// Lines no repair makes valid: fail the room, or skip them.
     #[arg(long, value_enum, default_value = "error")]
     on_bad_line: OnBadLine,
+    /// When another run is writing to OUT, wait for it to end (default: exit at once, naming it).
+    #[arg(long)]
+    wait_for_lock: bool,
 }
 
 impl RoomSelection {
-    /// The rooms under `input`, in (area, name) order.
-    fn find(&self, input: &Path) -> Result<Vec<RoomSource>> {
-        prepare::find_rooms(input, &self.areas)
+    /// What every run does before its first room, in this order so that
+    /// nothing is made when anything is wrong: RAW and OUT checked, the
+    /// rooms found, the estimated output checked against the free disk
+    /// (`options` None for collect), and OUT created and locked.
+    fn start(&self, input: &Path, out: &Path, options: Option<&BlockOptions>) -> Result<(Vec<RoomSource>, LockedOutput)> {
+        run_arguments::check_paths(input, out)?;
+        let rooms = prepare::find_rooms(input, &self.areas)?;
+        run_arguments::check_disk(&rooms, out, options)?;
+        let lock = LockedOutput::acquire(out, self.wait_for_lock, &mut |holder| {
+            eprintln!("waiting for the run that is writing to {} ({holder})", out.display());
+        })?;
+        Ok((rooms, lock))
     }
 
     fn policy(&self) -> BadLinePolicy {
@@ -80,7 +94,7 @@ impl From<OnBadLine> for BadLinePolicy {
 
 pub fn run(cli: Cli) -> Result<ExitCode> {
     if let Some(threads) = cli.threads {
-        parallel::set_num_threads(threads)?;
+        parallel::set_num_threads(run_arguments::threads(Naming::Flags, threads)?)?;
     }
     match cli.command {
         Command::Collect(args) => collect::run(args, cli.quiet),
@@ -154,9 +168,4 @@ fn finish(out: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str,
         eprintln!("rerun with --on-bad-line skip to drop lines that cannot be repaired (finished rooms are kept)");
     }
     Ok(ExitCode::from(code))
-}
-
-fn output_folder(out: &Path) -> Result<PathBuf> {
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    Ok(out.to_path_buf())
 }

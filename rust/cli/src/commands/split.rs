@@ -6,10 +6,11 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::ValueEnum;
-use contextnet3d_core::s3dis::{manifest, prepare, BlockOptions, Features, Sampling};
+use contextnet3d_core::s3dis::run_arguments::{self, Naming};
+use contextnet3d_core::s3dis::{manifest, prepare, Features, Sampling};
 use contextnet3d_core::Result;
 
-use super::{finish, for_each_room, output_folder, RoomSelection};
+use super::{finish, for_each_room, RoomSelection};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum SamplingArg {
@@ -34,51 +35,55 @@ pub struct Args {
     input: PathBuf,
     /// Output folder (created; rooms already done with the same parameters are kept).
     out: PathBuf,
+    // Numbers are taken wide and signed (and `-0.5` as a value, not a flag),
+    // so that run_arguments names a bad one with its range, in the same words
+    // as `contextnet3d prepare s3dis`.
     /// Block side in metres.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     block_size: f64,
     /// Grid step in metres (PointNet's released data used 0.5).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     stride: f64,
     /// Points per block.
-    #[arg(long, default_value_t = 4096)]
-    num_point: usize,
+    #[arg(long, default_value_t = 4096, allow_negative_numbers = true)]
+    num_point: i128,
     /// Blocks with fewer points are dropped.
-    #[arg(long, default_value_t = 100)]
-    min_points: usize,
+    #[arg(long, default_value_t = 100, allow_negative_numbers = true)]
+    min_points: i128,
     #[arg(long, value_enum, default_value = "no-replacement")]
     sampling: SamplingArg,
     #[arg(long, value_enum, default_value = "pointnet")]
     features: FeaturesArg,
     /// Seed of every block's sampling (each block draws from its own stream)
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    seed: i128,
     #[command(flatten)]
     rooms: RoomSelection,
 }
 
 pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
     let start = Instant::now();
-    let options = BlockOptions {
-        block_size: args.block_size,
-        stride: args.stride,
-        num_point: args.num_point,
-        min_points: args.min_points,
-        sampling: match args.sampling {
-            SamplingArg::NoReplacement => Sampling::NoReplacement,
-            SamplingArg::Pointnet => Sampling::PointNet,
-        },
-        features: match args.features {
-            FeaturesArg::Pointnet => Features::PointNet,
-            FeaturesArg::Centered => Features::Centered,
-        },
-        seed: args.seed,
+    let sampling = match args.sampling {
+        SamplingArg::NoReplacement => Sampling::NoReplacement,
+        SamplingArg::Pointnet => Sampling::PointNet,
     };
-    options.validate()?;
-    let rooms = args.rooms.find(&args.input)?;
-    let out = output_folder(&args.out)?;
+    let features = match args.features {
+        FeaturesArg::Pointnet => Features::PointNet,
+        FeaturesArg::Centered => Features::Centered,
+    };
+    let options = run_arguments::block_options(
+        Naming::Flags,
+        args.block_size,
+        args.stride,
+        args.num_point,
+        args.min_points,
+        args.seed,
+        sampling,
+        features,
+    )?;
+    let (rooms, out) = args.rooms.start(&args.input, &args.out, Some(&options))?;
     let policy = args.rooms.policy();
     let (done, failed) = for_each_room(&rooms, quiet, |source| prepare::split_room(source, &out, &options, policy));
-    manifest::write_manifest(&out.join(prepare::MANIFEST), &prepare::manifest(&done))?;
-    finish(&out, &done, &failed, "split", start.elapsed().as_secs_f64())
+    manifest::write_manifest(&out.dir().join(prepare::MANIFEST), &prepare::manifest(&done))?;
+    finish(out.dir(), &done, &failed, "split", start.elapsed().as_secs_f64())
 }

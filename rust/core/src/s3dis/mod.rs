@@ -6,12 +6,18 @@
 //! - [`random_blocks`]: blocks at random places, for training;
 //! - `block_features`: sampling a block and writing its 9 channels (both);
 //! - [`store`]: the binary files of prepared rooms and block shards;
-//! - [`prepare`]: bulk preparation of a whole tree, resumable.
+//! - [`prepare`]: bulk preparation of a whole tree, resumable;
+//! - [`inputs`]: what a prepared file was made from, to notice changed input;
+//! - [`output_lock`]: one run at a time in an output folder;
+//! - [`run_arguments`]: the checks both command lines make before any work.
 
 mod block_features;
 pub mod blocks;
+pub mod inputs;
+pub mod output_lock;
 mod parse;
 pub mod prepare;
+pub mod run_arguments;
 pub mod random_blocks;
 pub mod room;
 pub mod store;

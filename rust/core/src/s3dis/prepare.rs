@@ -2,14 +2,19 @@
 //!
 //! A run works one room at a time (each room's parsing and blocking are
 //! parallel inside), so memory is bounded by the largest room, not the
-//! dataset. Every output is written atomically ([`store::write_atomically`]);
-//! a rerun keeps each room whose output is complete and was made with the same
-//! parameters, and redoes damaged or stale ones. The CLI and the Python API
-//! both drive these functions and only add their progress bars.
+//! dataset. Every output is written atomically ([`store::write_atomically`])
+//! into a folder this run holds the lock of ([`LockedOutput`]); a rerun keeps
+//! each room whose output is whole (its header and every array's checksum),
+//! was made with the same parameters and from the same input files (names,
+//! sizes, modification times: [`inputs`]), and redoes every other one. The CLI
+//! and the Python API both drive these functions and only add their progress
+//! bars.
 
 use std::path::{Path, PathBuf};
 
 use super::blocks::{room_blocks, BlockOptions, Blocks, CHANNELS};
+use super::inputs;
+use super::output_lock::LockedOutput;
 use super::{CLASSES, CLUTTER};
 use super::room::{load_room, Action, BadLinePolicy, ReportEntry, Room};
 use super::store::{self, ArrayOut, Header};
@@ -169,14 +174,67 @@ fn report_of(header: &Header) -> Vec<ReportEntry> {
 
 // ---- Cached rooms. ----
 
-/// Writes a room as a `.room` file (atomically).
-pub fn write_room_file(path: &Path, room: &Room, source: &Path) -> Result<()> {
+/// The arrays of a `.room` file.
+const ROOM_ARRAYS: [store::Expected; 3] = [
+    store::Expected { name: "xyz", dtype: "<f4", ndim: 2 },
+    store::Expected { name: "rgb", dtype: "|u1", ndim: 2 },
+    store::Expected { name: "label", dtype: "|u1", ndim: 1 },
+];
+
+/// The arrays of a `.blocks` shard.
+const SHARD_ARRAYS: [store::Expected; 5] = [
+    store::Expected { name: "features", dtype: "<f4", ndim: 3 },
+    store::Expected { name: "labels", dtype: "|u1", ndim: 2 },
+    store::Expected { name: "indices", dtype: "<i8", ndim: 2 },
+    store::Expected { name: "origins", dtype: "<f8", ndim: 2 },
+    store::Expected { name: "counts", dtype: "<i8", ndim: 1 },
+];
+
+/// The header of a `.room` file, its arrays checked to agree: xyz (N, 3),
+/// rgb (N, 3), label (N,), and an offset of three numbers.
+pub fn read_room_header(path: &Path) -> Result<Header> {
+    check_room_header(path, store::read_header(path, "room")?)
+}
+
+/// The checks of [`read_room_header`] on a header already read.
+pub fn check_room_header(path: &Path, header: Header) -> Result<Header> {
+    let [xyz, rgb, label] = store::expect_arrays(path, &header, &ROOM_ARRAYS)?[..] else { unreachable!("three arrays asked") };
+    let n = label.shape[0];
+    let offset = header.meta("offset").unwrap_or_default().split(' ').filter(|v| v.parse::<f64>().is_ok()).count();
+    if xyz.shape != [n, 3] || rgb.shape != [n, 3] || offset != 3 {
+        return Err(store::damaged(path, "its arrays and offset disagree in size"));
+    }
+    Ok(header)
+}
+
+/// The header of a `.blocks` shard, its arrays checked to agree: features
+/// (B, N, 9), labels and indices (B, N), origins (B, 2), counts (B,).
+pub fn read_shard_header(path: &Path) -> Result<Header> {
+    check_shard_header(path, store::read_header(path, "blocks")?)
+}
+
+/// The checks of [`read_shard_header`] on a header already read.
+pub fn check_shard_header(path: &Path, header: Header) -> Result<Header> {
+    let [features, labels, indices, origins, counts] = store::expect_arrays(path, &header, &SHARD_ARRAYS)?[..] else {
+        unreachable!("five arrays asked")
+    };
+    let (b, n) = (counts.shape[0], labels.shape[1]);
+    if features.shape != [b, n, CHANNELS] || labels.shape != [b, n] || indices.shape != [b, n] || origins.shape != [b, 2] {
+        return Err(store::damaged(path, "its arrays disagree in size"));
+    }
+    Ok(header)
+}
+
+/// Writes a room as a `.room` file (atomically). `inputs` is what it was
+/// made from ([`inputs::fingerprint`]).
+pub fn write_room_file(path: &Path, room: &Room, source: &Path, inputs: &[String]) -> Result<()> {
     let mut meta = vec![
         ("area".to_string(), room.area.clone()),
         ("name".to_string(), room.name.clone()),
         ("offset".to_string(), format!("{:?} {:?} {:?}", room.offset[0], room.offset[1], room.offset[2])),
         ("source".to_string(), source.to_string_lossy().into_owned()),
     ];
+    meta.extend(inputs.iter().map(|i| (inputs::KEY.to_string(), i.clone())));
     meta.extend(room.report.iter().map(|r| ("report".to_string(), encode_entry(r))));
     let n = room.len();
     let arrays = [
@@ -184,26 +242,18 @@ pub fn write_room_file(path: &Path, room: &Room, source: &Path) -> Result<()> {
         ArrayOut { name: "rgb", dtype: "|u1", shape: vec![n, 3], bytes: room.rgb.iter().flatten().copied().collect() },
         ArrayOut { name: "label", dtype: "|u1", shape: vec![n], bytes: room.label.clone() },
     ];
+    store::check_free_space(path, arrays.iter().map(|a| a.bytes.len() as u64).sum())?;
     store::write_file(path, "room", &meta, &arrays)
 }
 
-/// Reads a `.room` file back.
+/// Reads a `.room` file back, every array checked against its checksum.
 pub fn read_room_file(path: &Path) -> Result<Room> {
-    let header = store::read_header(path, "room")?;
-    let array = |name: &str| {
-        header
-            .array(name)
-            .ok_or_else(|| store::damaged(path, &format!("no array {name}")))
-            .and_then(|info| store::read_array(path, info))
-    };
+    let header = read_room_header(path)?;
+    let array = |name: &str| store::read_array(path, header.array(name).expect("checked by read_room_header"));
     let xyz = store::f32_values(&array("xyz")?);
     let rgb = array("rgb")?;
     let label = array("label")?;
-    let offset: Vec<f64> =
-        header.meta("offset").unwrap_or_default().split(' ').filter_map(|v| v.parse().ok()).collect();
-    if offset.len() != 3 || rgb.len() != xyz.len() || label.len() * 3 != xyz.len() {
-        return Err(store::damaged(path, "its arrays and offset disagree in size"));
-    }
+    let offset: Vec<f64> = header.meta("offset").unwrap_or_default().split(' ').filter_map(|v| v.parse().ok()).collect();
     Ok(Room {
         area: header.meta("area").unwrap_or_default().to_string(),
         name: header.meta("name").unwrap_or_default().to_string(),
@@ -228,21 +278,49 @@ pub fn output_path(source: &RoomSource, ext: &str) -> PathBuf {
     PathBuf::from(&source.area).join(format!("{}.{ext}", source.name))
 }
 
-/// The state of an existing output: usable header, or why it must be redone.
-fn existing(path: &Path, kind: &str) -> Result<Option<std::result::Result<Header, String>>> {
+/// Whether an existing output can be kept: `Ok(header)` when it is whole
+/// (header checked by `read`, every array against its checksum) and was made
+/// from the same input; otherwise why it must be made again. `Ok(None)` when
+/// there is none. Temporaries that dead runs left for it are removed first.
+fn reusable(
+    path: &Path,
+    read: fn(&Path) -> Result<Header>,
+    inputs: &[String],
+    same_parameters: impl FnOnce(&Header) -> bool,
+) -> Result<Option<std::result::Result<Header, String>>> {
     store::remove_stale_temporaries(path)?;
     if !path.exists() {
         return Ok(None);
     }
-    Ok(Some(store::read_header(path, kind).map_err(|e| e.to_string())))
+    let header = match read(path) {
+        Ok(header) => header,
+        Err(Error::Format { message, .. }) => return Ok(Some(Err(message))),
+        Err(error) => return Err(error),
+    };
+    if !same_parameters(&header) {
+        return Ok(Some(Err("made with other parameters".into())));
+    }
+    let recorded: Vec<String> = header.meta_all(inputs::KEY).map(str::to_string).collect();
+    if let Some(change) = inputs::describe_change(&recorded, inputs) {
+        return Ok(Some(Err(format!("its input changed: {change}"))));
+    }
+    match store::verify(path, &header) {
+        Ok(()) => Ok(Some(Ok(header))),
+        Err(Error::Format { message, .. }) => Ok(Some(Err(message))),
+        Err(error) => Err(error),
+    }
 }
 
 /// `collect`: caches one room as `<out>/<area>/<room>.room`.
-pub fn collect_room(source: &RoomSource, out: &Path, policy: BadLinePolicy) -> Result<RoomDone> {
+pub fn collect_room(source: &RoomSource, out: &LockedOutput, policy: BadLinePolicy) -> Result<RoomDone> {
+    if source.cached {
+        return Err(Error::invalid(format!("{} is already a cached room; collect reads raw folders", source.path.display())));
+    }
     let output = output_path(source, ROOM_EXT);
-    let path = out.join(&output);
+    let path = out.dir().join(&output);
+    let inputs = inputs::fingerprint(source)?;
     let mut outcome = Outcome::Written;
-    match existing(&path, "room")? {
+    match reusable(&path, read_room_header, &inputs, |_| true)? {
         Some(Ok(header)) => {
             let points = header.array("label").map_or(0, |a| a.shape[0] as u64);
             return Ok(RoomDone::new(source, Outcome::Skipped, output, points, report_of(&header)));
@@ -250,11 +328,8 @@ pub fn collect_room(source: &RoomSource, out: &Path, policy: BadLinePolicy) -> R
         Some(Err(why)) => outcome = Outcome::Redone(why),
         None => {}
     }
-    if source.cached {
-        return Err(Error::invalid(format!("{} is already a cached room; collect reads raw folders", source.path.display())));
-    }
     let room = load_source(source, policy)?;
-    write_room_file(&path, &room, &source.path)?;
+    write_room_file(&path, &room, &source.path, &inputs)?;
     Ok(RoomDone::new(source, outcome, output, room.len() as u64, room.report))
 }
 
@@ -271,8 +346,9 @@ fn parameters(options: &BlockOptions) -> Vec<(String, String)> {
     ]
 }
 
-/// Writes a room's blocks as a `.blocks` shard (atomically).
-pub fn write_shard(path: &Path, room: &Room, blocks: &Blocks, options: &BlockOptions, source: &Path) -> Result<()> {
+/// Writes a room's blocks as a `.blocks` shard (atomically). `inputs` is
+/// what it was made from ([`inputs::fingerprint`]).
+pub fn write_shard(path: &Path, room: &Room, blocks: &Blocks, options: &BlockOptions, source: &Path, inputs: &[String]) -> Result<()> {
     let mut meta = vec![
         ("area".to_string(), room.area.clone()),
         ("name".to_string(), room.name.clone()),
@@ -280,6 +356,7 @@ pub fn write_shard(path: &Path, room: &Room, blocks: &Blocks, options: &BlockOpt
         ("source".to_string(), source.to_string_lossy().into_owned()),
     ];
     meta.extend(parameters(options));
+    meta.extend(inputs.iter().map(|i| (inputs::KEY.to_string(), i.clone())));
     meta.extend(room.report.iter().map(|r| ("report".to_string(), encode_entry(r))));
     let (b, n) = (blocks.len(), blocks.num_point);
     let arrays = [
@@ -289,40 +366,34 @@ pub fn write_shard(path: &Path, room: &Room, blocks: &Blocks, options: &BlockOpt
         ArrayOut { name: "origins", dtype: "<f8", shape: vec![b, 2], bytes: store::f64_bytes(blocks.origins.iter().flatten().copied()) },
         ArrayOut { name: "counts", dtype: "<i8", shape: vec![b], bytes: store::i64_bytes(blocks.counts.iter().copied()) },
     ];
+    store::check_free_space(path, arrays.iter().map(|a| a.bytes.len() as u64).sum())?;
     store::write_file(path, "blocks", &meta, &arrays)
 }
 
 /// `split`: cuts one room into blocks, `<out>/<area>/<room>.blocks`.
-pub fn split_room(source: &RoomSource, out: &Path, options: &BlockOptions, policy: BadLinePolicy) -> Result<RoomDone> {
+pub fn split_room(source: &RoomSource, out: &LockedOutput, options: &BlockOptions, policy: BadLinePolicy) -> Result<RoomDone> {
     options.validate()?;
     let output = output_path(source, BLOCKS_EXT);
-    let path = out.join(&output);
+    let path = out.dir().join(&output);
+    let inputs = inputs::fingerprint(source)?;
+    let wanted = parameters(options);
+    let same = |header: &Header| wanted.iter().all(|(k, v)| header.meta(k) == Some(v.as_str()));
     let mut outcome = Outcome::Written;
-    match existing(&path, "blocks")? {
+    match reusable(&path, read_shard_header, &inputs, same)? {
         Some(Ok(header)) => {
-            let same = parameters(options).iter().all(|(k, v)| header.meta(k) == Some(v.as_str()));
-            if same {
-                let origins_info = header.array("origins").cloned();
-                let counts_info = header.array("counts").cloned();
-                if let (Some(o), Some(c)) = (origins_info, counts_info) {
-                    let origins = store::f64_values(&store::read_array(&path, &o)?);
-                    let points = header.meta("points").and_then(|p| p.parse().ok()).unwrap_or(0);
-                    return Ok(RoomDone::new(source, Outcome::Skipped, output, points, report_of(&header)).with_blocks(
-                        origins.chunks_exact(2).map(|o| [o[0], o[1]]).collect(),
-                        store::i64_values(&store::read_array(&path, &c)?),
-                    ));
-                }
-                outcome = Outcome::Redone("the shard lacks its block table".into());
-            } else {
-                outcome = Outcome::Redone("made with other parameters".into());
-            }
+            let read = |name: &str| store::read_array(&path, header.array(name).expect("checked by read_shard_header"));
+            let origins = store::f64_values(&read("origins")?);
+            let counts = store::i64_values(&read("counts")?);
+            let points = header.meta("points").and_then(|p| p.parse().ok()).unwrap_or(0);
+            return Ok(RoomDone::new(source, Outcome::Skipped, output, points, report_of(&header))
+                .with_blocks(origins.chunks_exact(2).map(|o| [o[0], o[1]]).collect(), counts));
         }
         Some(Err(why)) => outcome = Outcome::Redone(why),
         None => {}
     }
     let room = load_source(source, policy)?;
     let blocks = room_blocks(&room.xyz, &room.rgb, &room.label, options)?;
-    write_shard(&path, &room, &blocks, options, &source.path)?;
+    write_shard(&path, &room, &blocks, options, &source.path, &inputs)?;
     Ok(RoomDone::new(source, outcome, output, room.len() as u64, room.report).with_blocks(blocks.origins, blocks.counts))
 }
 
@@ -485,9 +556,9 @@ pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)
     if !shards.is_empty() {
         for (area, path) in shards {
             progress(&path.to_string_lossy());
-            let header = store::read_header(&path, "blocks")?;
+            let header = read_shard_header(&path)?;
             let k = entry(&mut areas, &area);
-            let labels = header.array("labels").cloned().ok_or_else(|| store::damaged(&path, "no array labels"))?;
+            let labels = header.array("labels").cloned().expect("checked by read_shard_header");
             let histogram = class_histogram(&store::read_array(&path, &labels)?);
             let a = &mut areas[k];
             a.rooms += 1;
