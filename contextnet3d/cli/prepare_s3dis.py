@@ -5,6 +5,7 @@ progress bar; optionally PointNet's HDF5 layout as well."""
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from typing import Any
 
@@ -13,6 +14,8 @@ from contextnet3d import DataFormatError, _native, set_num_threads
 EXIT_DATA, EXIT_USAGE, EXIT_IO = 1, 2, 3
 #: Report entries printed at the end of a run (all are in OUT/report.tsv).
 SHOWN = 5
+#: A failure at a line of a raw file (the core's ", line N: " with N >= 1).
+_BAD_LINE = re.compile(r", line [1-9][0-9]*: ")
 
 
 def _areas(text: str) -> list[int]:
@@ -97,8 +100,9 @@ def run(args: argparse.Namespace) -> int:
             for room, error in result.failures:
                 print(f"  {room}: {error}", file=sys.stderr)
             if all(isinstance(e, DataFormatError) for _, e in result.failures):
-                print("rerun with --on-bad-line skip to drop lines that cannot be repaired "
-                      "(finished rooms are kept)", file=sys.stderr)  # fmt: skip
+                if any(_BAD_LINE.search(str(e)) for _, e in result.failures):  # not for a damaged file
+                    print("rerun with --on-bad-line skip to drop lines that cannot be repaired "
+                          "(finished rooms are kept)", file=sys.stderr)  # fmt: skip
                 return EXIT_DATA
             return EXIT_IO if any(isinstance(e, OSError) for _, e in result.failures) else EXIT_USAGE
         if args.hdf5 and not args.collect:

@@ -76,3 +76,121 @@ fn exit_codes_tell_data_usage_and_io_errors_apart() {
     assert_eq!(run(&["split", raw.to_str().unwrap()]).status.code(), Some(2));
     fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_damaged_room_file_fails_its_room_alone_naming_it() {
+    let dir = scratch("damaged");
+    let raw = dir.join("raw");
+    room(&raw, 1, "office_1", "wall_1.txt", 2000);
+    room(&raw, 1, "office_2", "wall_1.txt", 2000);
+    let (rooms, out) = (dir.join("rooms"), dir.join("out"));
+    assert!(run(&["collect", raw.to_str().unwrap(), rooms.to_str().unwrap(), "--quiet"]).status.success());
+    let damaged = rooms.join("Area_1/office_1.room");
+    let mut bytes = fs::read(&damaged).unwrap();
+    bytes[72..80].fill(0xFF); // issue 11's reproducer: it panicked split (exit 101)
+    fs::write(&damaged, &bytes).unwrap();
+    let split = run(&["split", rooms.to_str().unwrap(), out.to_str().unwrap(), "--num-point", "256", "--quiet"]);
+    assert_eq!(split.status.code(), Some(1), "{}", text(&split.stderr));
+    let message = text(&split.stderr);
+    assert!(message.contains("office_1.room") && message.contains("delete it and make it again"), "{message}");
+    assert!(out.join("Area_1/office_2.blocks").is_file() && out.join("manifest.parquet").is_file());
+    // A rerun of collect makes it again; the split then completes.
+    let again = run(&["collect", raw.to_str().unwrap(), rooms.to_str().unwrap(), "--quiet"]);
+    assert!(text(&again.stdout).contains("(0 written, 1 already done, 1 redone)"), "{}", text(&again.stdout));
+    let split = run(&["split", rooms.to_str().unwrap(), out.to_str().unwrap(), "--num-point", "256", "--quiet"]);
+    assert!(text(&split.stdout).contains("(1 written, 1 already done, 0 redone)"), "{}", text(&split.stdout));
+    fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_rerun_redoes_a_room_whose_input_changed_or_whose_shard_has_a_flipped_byte() {
+    let dir = scratch("stale");
+    let raw = dir.join("raw");
+    room(&raw, 1, "office_1", "wall_1.txt", 3000);
+    room(&raw, 1, "office_2", "wall_1.txt", 3000);
+    room(&raw, 1, "office_2", "beam_0.txt", 500);
+    room(&raw, 1, "office_3", "wall_1.txt", 3000);
+    let out = dir.join("out");
+    let split = || run(&["split", raw.to_str().unwrap(), out.to_str().unwrap(), "--num-point", "256", "--quiet"]);
+    assert!(split().status.success());
+    room(&raw, 1, "office_1", "wall_1.txt", 1000); // 2000 lines fewer
+    fs::remove_file(raw.join("Area_1/office_2/Annotations/beam_0.txt")).unwrap();
+    let shard = out.join("Area_1/office_3.blocks");
+    let mut bytes = fs::read(&shard).unwrap();
+    let at = bytes.len() - 3000; // inside the arrays
+    bytes[at] ^= 0x40;
+    fs::write(&shard, &bytes).unwrap();
+    let again = split();
+    let (stdout, stderr) = (text(&again.stdout), text(&again.stderr));
+    assert!(stdout.contains("(0 written, 0 already done, 3 redone)"), "{stdout}");
+    assert!(stderr.contains("office_1: redone (its input changed: wall_1.txt resized)"), "{stderr}");
+    assert!(stderr.contains("office_2: redone (its input changed: beam_0.txt removed)"), "{stderr}");
+    assert!(stderr.contains("office_3: redone (") && stderr.contains("does not match its checksum"), "{stderr}");
+    assert!(text(&split().stdout).contains("(0 written, 3 already done, 0 redone)"));
+    fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_second_run_into_a_locked_folder_exits_at_once_naming_the_first_or_waits_if_asked() {
+    use contextnet3d_core::s3dis::output_lock::LockedOutput;
+    let dir = scratch("lock");
+    let raw = dir.join("raw");
+    room(&raw, 1, "office_1", "wall_1.txt", 500);
+    let out = dir.join("out");
+    let lock = LockedOutput::acquire(&out, false, &mut |_| {}).unwrap();
+    let refused = run(&["split", raw.to_str().unwrap(), out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(refused.status.code(), Some(3));
+    let message = text(&refused.stderr);
+    assert!(message.contains(&format!("another run is writing to this folder (pid {}", std::process::id())), "{message}");
+    assert!(!out.join("Area_1").exists());
+    let log = dir.join("stderr.txt");
+    let mut waiting = binary()
+        .args(["split", raw.to_str().unwrap(), out.to_str().unwrap(), "--quiet", "--wait-for-lock"])
+        .stderr(fs::File::create(&log).unwrap())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !fs::read_to_string(&log).unwrap().contains("waiting for the run") && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(waiting.try_wait().unwrap().is_none(), "it must wait while the folder is locked");
+    drop(lock);
+    assert!(waiting.wait().unwrap().success());
+    assert!(out.join("Area_1/office_1.blocks").is_file());
+    fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn bad_arguments_are_refused_before_any_work_with_what_is_allowed() {
+    let dir = scratch("arguments");
+    let raw = dir.join("raw");
+    room(&raw, 1, "office_1", "wall_1.txt", 200);
+    let out = dir.join("out");
+    let cases: [(&[&str], &str); 5] = [
+        (&["--stride", "-0.5"], "--stride must be a number of metres > 0, got -0.5"),
+        (&["--stride", "0.0001"], "the stride must be at least --block-size / 16 = 0.0625 m"),
+        (&["--num-point", "3000000000"], "--num-point must be a whole number from 1 to 1048576, got 3000000000"),
+        (&["--min-points", "-1"], "--min-points must be a whole number from 1 to 100000000, got -1"),
+        (&["--seed", "-1"], "--seed must be a whole number from 0 to 18446744073709551615, got -1"),
+    ];
+    for (arguments, message) in cases {
+        let mut all = vec!["split", raw.to_str().unwrap(), out.to_str().unwrap()];
+        all.extend_from_slice(arguments);
+        let refused = run(&all);
+        assert_eq!(refused.status.code(), Some(2), "{arguments:?}");
+        assert!(text(&refused.stderr).contains(message) && !text(&refused.stderr).contains("unexpected argument"), "{}", text(&refused.stderr));
+    }
+    let threads = run(&["--threads", "-2", "split", raw.to_str().unwrap(), out.to_str().unwrap()]);
+    assert!(text(&threads.stderr).contains("--threads must be a whole number >= 1, got -2"), "{}", text(&threads.stderr));
+    fs::write(dir.join("notes.txt"), "x").unwrap();
+    let file_raw = run(&["split", dir.join("notes.txt").to_str().unwrap(), out.to_str().unwrap()]);
+    assert!(text(&file_raw.stderr).contains("is a file, not a folder"), "{}", text(&file_raw.stderr));
+    let one_room = run(&["collect", raw.join("Area_1/office_1").to_str().unwrap(), out.to_str().unwrap()]);
+    assert!(text(&one_room.stderr).contains(&format!("give its area folder instead: {}", raw.join("Area_1").display())));
+    let file_out = run(&["split", raw.to_str().unwrap(), dir.join("notes.txt").to_str().unwrap()]);
+    assert!(text(&file_out.stderr).contains("is a file; OUT must be a folder"), "{}", text(&file_out.stderr));
+    assert_eq!(file_out.status.code(), Some(2));
+    assert!(!out.exists(), "nothing is made when an argument is wrong");
+    fs::remove_dir_all(dir).unwrap();
+}

@@ -164,7 +164,9 @@ fn finish(out: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str,
         eprintln!("  {room}: {error}");
     }
     let code = failed.iter().map(|(_, e)| exit::code(e)).max().unwrap_or(exit::DATA);
-    if code == exit::DATA {
+    // The hint is for bad lines only, not for a damaged prepared file (line 0).
+    let bad_lines = failed.iter().any(|(_, e)| matches!(e, Error::Format { line, .. } if *line > 0));
+    if code == exit::DATA && bad_lines {
         eprintln!("rerun with --on-bad-line skip to drop lines that cannot be repaired (finished rooms are kept)");
     }
     Ok(ExitCode::from(code))

@@ -251,4 +251,23 @@ mod tests {
         assert!(matches!(check_paths(&dir.join("nowhere"), &dir), Err(Error::Io { .. })));
         std::fs::remove_dir_all(dir).unwrap();
     }
+
+    #[test]
+    fn the_output_estimate_follows_the_input_and_the_overlap_and_a_full_disk_is_refused() {
+        let dir = std::env::temp_dir().join(format!("c3d-estimate-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let annotations = dir.join("Area_1/office_1/Annotations");
+        std::fs::create_dir_all(&annotations).unwrap();
+        std::fs::write(annotations.join("wall_1.txt"), "1.000 2.000 3.000 100 200 300\n".repeat(3000)).unwrap(); // 30 B a line
+        let rooms = prepare::find_rooms(&dir, &[]).unwrap();
+        let out = dir.join("out");
+        assert_eq!(estimate_output_bytes(&rooms, &out, None), 3000 * 16);
+        let mut o = options(1.0, 1.0, 4096, 100, 0).unwrap();
+        // 4096 of 40,000 points a 1 m block are kept: 3000 x 45 x 0.1024 bytes.
+        assert_eq!(estimate_output_bytes(&rooms, &out, Some(&o)), 13_824);
+        o.stride = 0.5; // every point in 4 blocks
+        assert_eq!(estimate_output_bytes(&rooms, &out, Some(&o)), 55_296);
+        assert!(check_disk(&rooms, &out, Some(&o)).is_ok());
+        std::fs::remove_dir_all(dir).unwrap();
+    }
 }

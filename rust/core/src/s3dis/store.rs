@@ -294,7 +294,7 @@ pub fn read_header_from(path: &Path, file: &mut impl Read, length: u64, kind: &s
     file.read_exact(&mut size).map_err(|_| damaged(path, &format!("{length} bytes, shorter than a header")))?;
     let header_len = u64::from_le_bytes(size);
     if header_len > length.saturating_sub(8) {
-        return Err(damaged(path, &format!("its header says {header_len} bytes of header, the file has {length} (cut short, or not a prepared file)")));
+        return Err(damaged(path, &format!("its header says {header_len} bytes of header, the file has {length} (truncated, or not a prepared file)")));
     }
     let header_len = usize::try_from(header_len).map_err(|_| damaged(path, "header larger than memory"))?;
     let mut json = vec![0u8; header_len];
