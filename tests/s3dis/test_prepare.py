@@ -126,7 +126,7 @@ def test_rerun_skips_done_rooms_and_redoes_damaged_stale_or_missing_ones(tmp_pat
     shard_2 = out / "Area_1" / "office_2.blocks"
     shard_2.write_bytes(shard_2.read_bytes()[:1000])  # cut short
     (out / "Area_1" / "office_3.blocks").unlink()
-    stale = out / "Area_1" / ".office_4.blocks.tmp-99999"  # as a killed run leaves it
+    stale = out / "Area_1" / ".office_4.blocks.tmp-4194999"  # as a killed run leaves it (no such pid)
     stale.write_bytes(b"half a file")
     second = prepare(raw, out, progress=False, **PARAMS)
     assert [r["outcome"] for r in second.rooms] == ["skipped", "redone", "written", "skipped"]
