@@ -1,7 +1,7 @@
 """Type stub for the Rust extension module (rust/py). Checked by mypy.stubtest
 in tests/test_native_stub.py so it cannot drift from the module."""
 
-from typing import Any, Literal
+from typing import Any, Literal, final
 
 import numpy as np
 import numpy.typing as npt
@@ -114,6 +114,7 @@ def random_blocks(
 def find_rooms(input: str, *, areas: list[int] = ...) -> list[tuple[str, str, str, bool]]:
     """(area, name, path, cached) of every room under a raw tree, an Area folder or a collect output."""
 
+@final
 class LockedOutput:
     """The lock on an output folder, held until release() or the end of a with block."""
 
