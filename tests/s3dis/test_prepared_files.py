@@ -8,6 +8,7 @@ refused up front in the same words by both commands; Ctrl-C exits 130."""
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -276,3 +277,19 @@ def test_ctrl_c_says_how_to_resume_and_exits_130(command: list[str], tmp_path: P
     assert "interrupted; rerun the same command to resume" in stderr and "Traceback" not in stderr
     rerun = subprocess.run([*command, str(raw), str(out), *cli_arguments()], capture_output=True, text=True)
     assert rerun.returncode == 0 and "already done" in rerun.stdout, rerun.stderr
+
+
+def test_a_run_whose_output_cannot_fit_on_the_disk_is_refused_up_front(tmp_path: Path) -> None:
+    raw = synthetic_tree(tmp_path / "raw", rooms=1, points=200)
+    # A sparse file: 2 TB by its size (what the estimate reads), no disk used.
+    with (raw / "Area_1" / "office_1" / "Annotations" / "clutter_1.txt").open("wb") as f:
+        f.truncate(2 * 10**12)
+    if shutil.disk_usage(tmp_path).free > 3 * 10**11:  # the split estimate: 2e12 / 30 B x 45 B x 4096/40000
+        pytest.skip("this disk has room for the estimate")
+    with pytest.raises(OSError, match="the output is estimated at .* free; free some space"):
+        collect(raw, tmp_path / "py", progress=False)
+    for command in cli_commands():
+        out = tmp_path / Path(command[0]).name
+        run = subprocess.run([*command, str(raw), str(out), "--quiet"], capture_output=True, text=True, timeout=60)
+        assert run.returncode == 3 and "the output is estimated at" in run.stderr, run.stderr
+        assert not out.exists()
