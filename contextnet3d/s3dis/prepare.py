@@ -297,13 +297,22 @@ class PreparedBlocks:
         self._shards: dict[str, Blocks] = {}
         self._shard = self.manifest["shard"].to_list()
         self._row = self.manifest["row"].to_numpy()
+        rows = self.manifest.group_by("shard").agg(pl.col("row").max())
+        self._last_row = dict(zip(rows["shard"].to_list(), rows["row"].to_list()))
 
     def __len__(self) -> int:
         return self.manifest.height
 
     def shard(self, name: str) -> Blocks:
         if name not in self._shards:
-            self._shards[name] = read_shard(self.out / name, verify=self.verify)
+            blocks = read_shard(self.out / name, verify=self.verify)
+            if self._last_row.get(name, -1) >= len(blocks):
+                raise DataFormatError(
+                    f"{self.out / MANIFEST} lists row {self._last_row[name]} of {self.out / name}, "
+                    f"which has {len(blocks)} blocks; the two come from different runs: rerun prepare "
+                    "with the same arguments to make them agree"
+                )
+            self._shards[name] = blocks
         return self._shards[name]
 
     def __getitem__(self, i: int) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint8]]:

@@ -293,3 +293,11 @@ def test_a_run_whose_output_cannot_fit_on_the_disk_is_refused_up_front(tmp_path:
         run = subprocess.run([*command, str(raw), str(out), "--quiet"], capture_output=True, text=True, timeout=60)
         assert run.returncode == 3 and "the output is estimated at" in run.stderr, run.stderr
         assert not out.exists()
+
+
+def test_a_manifest_pointing_past_its_shard_is_a_data_format_error(tmp_path: Path) -> None:
+    raw, out = synthetic_tree(tmp_path / "raw", rooms=1), tmp_path / "out"
+    result = prepare(raw, out, progress=False, **PARAMS)
+    stale = result.manifest.with_columns(pl.col("row") + 1)  # as a manifest of another run would
+    with pytest.raises(DataFormatError, match=r"manifest\.parquet lists row \d+ of .*office_1\.blocks, which has \d+ blocks"):
+        PreparedBlocks(out, stale)[0]
