@@ -1,6 +1,6 @@
 """What checksum verification of prepared shards costs against an epoch's reads.
 
-Prepares a synthetic tree (rooms of S3DIS's density) into shards, then times,
+Prepares a synthetic tree (dense rooms, 40,000 points a square metre) into shards, then times,
 with the page cache warm (the common case in training: shards are read every
 epoch): verifying every shard once (`_native.verify_prepared`, xxh3-64 of every
 array), and one epoch of `PreparedBlocks` reads in a shuffled order (each item
@@ -35,7 +35,7 @@ def synthetic_tree(root: Path, rooms: int, points: int) -> None:
     for k in range(rooms):
         annotations = root / "Area_1" / f"office_{k + 1}" / "Annotations"
         annotations.mkdir(parents=True)
-        side = np.sqrt(points / 40_000)  # S3DIS's density: about 40,000 points a square metre
+        side = np.sqrt(points / 40_000)  # 40,000 points a square metre
         xyz = rng.uniform(0, [side, side, 3.0], (points, 3))
         rgb = rng.integers(0, 256, (points, 3))
         lines = "\n".join(f"{x:.3f} {y:.3f} {z:.3f} {r} {g} {b}" for (x, y, z), (r, g, b) in zip(xyz, rgb))

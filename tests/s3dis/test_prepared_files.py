@@ -284,7 +284,7 @@ def test_a_run_whose_output_cannot_fit_on_the_disk_is_refused_up_front(tmp_path:
     # A sparse file: 2 TB by its size (what the estimate reads), no disk used.
     with (raw / "Area_1" / "office_1" / "Annotations" / "clutter_1.txt").open("wb") as f:
         f.truncate(2 * 10**12)
-    if shutil.disk_usage(tmp_path).free > 3 * 10**11:  # the split estimate: 2e12 / 30 B x 45 B x 4096/40000
+    if shutil.disk_usage(tmp_path).free > 3 * 10**11:  # below the split estimate: 2e12 / 30 B x 45 B x 4096/15000
         pytest.skip("this disk has room for the estimate")
     with pytest.raises(OSError, match="the output is estimated at .* free; free some space"):
         collect(raw, tmp_path / "py", progress=False)

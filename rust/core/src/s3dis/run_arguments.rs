@@ -30,9 +30,11 @@ const ROOM_BYTES_PER_POINT: u64 = 12 + 3 + 1;
 /// Bytes of one line of an S3DIS annotation file, on average (30.8 over the
 /// sample rooms: `-15.609 39.505 2.145 71 64 54`).
 const RAW_BYTES_PER_POINT: u64 = 30;
-/// Points per square metre of floor in S3DIS's rooms, about (the sample
-/// rooms of shared/data), for the size of a block before sampling.
-const POINTS_PER_SQUARE_METRE: f64 = 40_000.0;
+/// Points in a 1 m block of S3DIS before sampling, about: the two sample
+/// rooms of shared/data (429,431 points) make 120 blocks at 1 m / 0.5 m,
+/// 14,300 points a block; with it the estimate of their shards is 21 MB,
+/// against 22 MB written.
+const POINTS_PER_SQUARE_METRE: f64 = 15_000.0;
 
 /// How the checked values are named in messages: the command lines' flags
 /// (`--num-point`) or Python's keywords (`num_point`).
@@ -133,7 +135,7 @@ pub fn check_paths(raw: &Path, out: &Path) -> Result<()> {
     if raw.join("Annotations").is_dir() {
         let parent = raw.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".."));
         return Err(Error::invalid(format!(
-            "{} is a single room (it holds Annotations/); give its area folder instead: {} (use --areas to choose areas)",
+            "{} is a single room (it holds Annotations/); give its area folder instead: {}",
             raw.display(),
             parent.display()
         )));
@@ -263,10 +265,10 @@ mod tests {
         let out = dir.join("out");
         assert_eq!(estimate_output_bytes(&rooms, &out, None), 3000 * 16);
         let mut o = options(1.0, 1.0, 4096, 100, 0).unwrap();
-        // 4096 of 40,000 points a 1 m block are kept: 3000 x 45 x 0.1024 bytes.
-        assert_eq!(estimate_output_bytes(&rooms, &out, Some(&o)), 13_824);
+        // 4096 of 15,000 points a 1 m block are kept: 3000 x 45 x 0.27306 bytes.
+        assert_eq!(estimate_output_bytes(&rooms, &out, Some(&o)), 36_864);
         o.stride = 0.5; // every point in 4 blocks
-        assert_eq!(estimate_output_bytes(&rooms, &out, Some(&o)), 55_296);
+        assert_eq!(estimate_output_bytes(&rooms, &out, Some(&o)), 147_456);
         assert!(check_disk(&rooms, &out, Some(&o)).is_ok());
         std::fs::remove_dir_all(dir).unwrap();
     }
