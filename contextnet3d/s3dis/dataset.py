@@ -115,12 +115,20 @@ class S3DISBlocks(Dataset[dict[str, Any]]):
         self._shard = self.manifest["shard"].to_list()
         self._row = self.manifest["row"].to_numpy()
         self._open: _Recent[str, Blocks] = _Recent(OPEN_AT_ONCE)
+        # Checksums are verified the first time this process opens a shard; a
+        # shard opened again after leaving the few kept open is trusted.
+        self._verified: set[str] = set()
 
     def __len__(self) -> int:
         return self.manifest.height
 
+    def _read(self, name: str) -> Blocks:
+        blocks = read_shard(self.root / name, verify=name not in self._verified)
+        self._verified.add(name)
+        return blocks
+
     def __getitem__(self, i: int) -> dict[str, Any]:
-        blocks = self._open.get_or_open(self._shard[i], lambda name: read_shard(self.root / name))
+        blocks = self._open.get_or_open(self._shard[i], self._read)
         row = int(self._row[i])
         return {
             "points": np.array(blocks.features[row, :, self.channels]),
@@ -132,7 +140,7 @@ class S3DISBlocks(Dataset[dict[str, Any]]):
         counts = np.zeros(self.num_classes, np.int64)
         for name in dict.fromkeys(self._shard):
             rows = self._row[np.asarray(self._shard) == name]
-            labels = read_shard(self.root / name).labels[rows]
+            labels = self._read(name).labels[rows]
             counts += np.bincount(labels.ravel(), minlength=self.num_classes)[: self.num_classes]
         return counts
 
@@ -177,7 +185,8 @@ class S3DISRandomBlocks(Dataset[dict[str, Any]]):
         if not self.rooms:
             raise DataFormatError(
                 f"{self.root}: no collected rooms (Area_N/<room>.room) of Area "
-                f"{', '.join(map(str, areas))}; run contextnet3d prepare s3dis RAW {self.root} --collect"
+                f"{', '.join(map(str, areas))}; run contextnet3d prepare s3dis RAW {self.root} --collect "
+                "(random training blocks are drawn from a data folder's rooms/)"
             )
         self.channels = _select_channels(channels)
         self.num_point, self.block_size, self.seed = num_point, block_size, seed

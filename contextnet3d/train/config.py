@@ -55,6 +55,9 @@ class DataConfig:
             (fresh random blocks from the collected rooms every epoch).
         random_coverage: random blocks per room per epoch = ceil(coverage x points
             / num_points).
+        rooms: the collected rooms random blocks are drawn from
+            (``contextnet3d prepare s3dis RAW DATA/rooms --collect``), relative to
+            the data folder unless absolute; validation scores the data folder's grid.
         val_split: ShapeNet part split scored during training (``val`` or ``test``).
         train_split: ShapeNet part split trained on (``train`` or ``trainval``).
         workers: DataLoader worker processes (0 loads in the main process).
@@ -66,6 +69,7 @@ class DataConfig:
     channels: str = "pointnet9"
     blocks: str = "grid"
     random_coverage: float = 1.0
+    rooms: str = "rooms"
     val_split: str = "test"
     train_split: str = "train"
     workers: int = 2

@@ -290,7 +290,7 @@ class SemanticSegmentation(Task):
         areas = fold_areas(d.test_area, "train" if split == "train" else "test")
         if split == "train" and d.blocks == "random":
             return S3DISRandomBlocks(
-                self.data_dir, areas, channels=d.channels, num_point=d.num_points,
+                self.data_dir / d.rooms, areas, channels=d.channels, num_point=d.num_points,
                 coverage=d.random_coverage, seed=self.config.run.seed,
             )
         return S3DISBlocks(self.data_dir, areas, channels=d.channels)

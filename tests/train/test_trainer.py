@@ -142,10 +142,10 @@ def test_random_blocks_are_drawn_afresh_each_epoch_and_train(tmp_path: Path) -> 
 
     raw = write_s3dis_tree(tmp_path / "raw", areas=(1, 2), rooms_per_area=1, points_per_room=8000, seed=5)
     data = tmp_path / "data"
-    collect(raw, data, progress=False)  # the rooms, for random training blocks
-    prepare(data, data, progress=False)  # and the grid, which validation scores
-    blocks = S3DISRandomBlocks(data, [1], num_point=256, seed=0)
-    points = len(read_room_file(data / "Area_1" / "room_1.room").xyz)
+    collect(raw, data / "rooms", progress=False)  # the rooms, for random training blocks
+    prepare(data / "rooms", data, progress=False)  # and the grid, which validation scores
+    blocks = S3DISRandomBlocks(data / "rooms", [1], num_point=256, seed=0)
+    points = len(read_room_file(data / "rooms" / "Area_1" / "room_1.room").xyz)
     assert len(blocks) == int(np.ceil(points / 256))
     first = blocks[0]["points"]
     blocks.set_epoch(1)
