@@ -90,15 +90,27 @@ impl Blocks {
     }
 }
 
+/// The most blocks along one axis. Cell ids `i * ny + j` then fit 62 bits,
+/// and a room this large is a unit mistake (kilometres of millimetre
+/// blocks), not a room.
+pub const MAX_BLOCKS_PER_AXIS: usize = 1 << 31;
+
+/// Memberships (a point in a block) a split may hold: 4 bytes each, and the
+/// blocks' rows are at least as many again.
+pub const MAX_MEMBERSHIPS: u64 = 1 << 32;
+
 /// Blocks per axis: PointNet's `ceil((limit - block) / stride) + 1`, at least 1
-/// (PointNet's formula gives 0 for a room narrower than `block - stride`).
-pub fn blocks_per_axis(limit: f64, block_size: f64, stride: f64) -> usize {
-    let n = -(floor(-((limit - block_size) / stride)) as f64) + 1.0;
-    if n.is_finite() && n >= 1.0 {
-        n as usize
-    } else {
-        1
+/// (PointNet's formula gives 0 for a room narrower than `block - stride`);
+/// `None` where that is not a count of at most [`MAX_BLOCKS_PER_AXIS`]
+/// (an infinite, NaN or absurd extent).
+pub fn blocks_per_axis(limit: f64, block_size: f64, stride: f64) -> Option<usize> {
+    let t = (limit - block_size) / stride;
+    // Also refuses NaN and +inf; a t below 0 (or -inf) is one block.
+    if t.is_nan() || t >= MAX_BLOCKS_PER_AXIS as f64 {
+        return None;
     }
+    let n = if t <= 0.0 { 1 } else { (-floor(-t)) as usize + 1 };
+    (n <= MAX_BLOCKS_PER_AXIS).then_some(n)
 }
 
 /// `floor(t)` without a libm call (baseline x86-64 has no rounding
@@ -126,20 +138,36 @@ pub fn block_seed(seed: u64, cell: usize) -> u64 {
     mix(seed ^ mix(cell as u64))
 }
 
-/// Cuts a room (xyz shifted to the origin) into blocks.
+/// A point's x and y as the block rule compares them, in float64: the
+/// float32 room coordinates widened, or float64 ones kept from the parse
+/// ([`Room::xy64`](super::Room::xy64), PointNet's own values).
+pub trait Planar: Sync {
+    fn xy(&self) -> [f64; 2];
+}
+
+impl Planar for [f32; 3] {
+    #[inline]
+    fn xy(&self) -> [f64; 2] {
+        [f64::from(self[0]), f64::from(self[1])]
+    }
+}
+
+impl Planar for [f64; 2] {
+    #[inline]
+    fn xy(&self) -> [f64; 2] {
+        *self
+    }
+}
+
+/// Where a room's point came from (file and 1-based line), for errors that
+/// concern one point; `None` where the points have no files (arrays).
+pub type Locate<'l> = &'l (dyn Fn(usize) -> Option<(std::path::PathBuf, u64)> + Sync);
+
+/// Cuts a room (xyz shifted to the origin) into blocks, membership decided on
+/// the float32 `xyz` (see [`Room::blocks`](super::Room::blocks) for PointNet's
+/// float64 membership).
 pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &BlockOptions) -> Result<Blocks> {
-    let plan = BlockPlan::new(xyz, rgb, label, options)?;
-    let rows = plan.len() * options.num_point;
-    let mut blocks = Blocks {
-        num_point: options.num_point,
-        features: vec![0.0; rows * CHANNELS],
-        labels: vec![0; rows],
-        indices: vec![0; rows],
-        origins: plan.origins().to_vec(),
-        counts: plan.counts(),
-    };
-    plan.fill(&mut blocks.features, &mut blocks.labels, &mut blocks.indices)?;
-    Ok(blocks)
+    BlockPlan::new(xyz, rgb, label, options)?.into_blocks()
 }
 
 /// A room's blocks, found but not yet sampled: the kept grid cells and their
@@ -152,91 +180,121 @@ pub struct BlockPlan<'a> {
     rgb: &'a [[u8; 3]],
     label: &'a [u8],
     options: BlockOptions,
+    /// The room's float32 maxima, by which the last three channels are
+    /// normalised (the grid's extent may be the float64 one).
     maxima: [f64; 3],
-    /// Every chunk's members, one region each (see [`ChunkMembers`]).
-    members: Vec<u32>,
-    chunk_lists: Vec<ChunkMembers>,
+    buckets: Buckets,
     /// Cells kept, in PointNet's order (x outer, y inner), with their counts.
     kept: Vec<(usize, usize)>,
     origins: Vec<[f64; 2]>,
 }
 
+/// The members of the kept blocks, in one of two layouts.
+enum Buckets {
+    /// The counting sort over a dense grid (rooms whose grid has no more
+    /// cells than a fraction of their points, i.e. every real room): every
+    /// chunk's members, one region each (see [`ChunkMembers`]).
+    Dense { members: Vec<u32>, chunk_lists: Vec<ChunkMembers> },
+    /// A sort of the (cell, point) memberships, for grids with far more
+    /// cells than points: kept block `b`'s members are
+    /// `members[starts[b]..starts[b] + count]`. Memory follows the
+    /// memberships, never the bounding box.
+    Sparse { members: Vec<u32>, starts: Vec<usize> },
+}
+
 impl<'a> BlockPlan<'a> {
-    /// Buckets the points of a room (xyz shifted to the origin) by block.
+    /// Buckets the points of a room (xyz shifted to the origin) by block,
+    /// membership decided on the float32 coordinates.
     pub fn new(xyz: &'a [[f32; 3]], rgb: &'a [[u8; 3]], label: &'a [u8], options: &BlockOptions) -> Result<Self> {
+        let maxima = room_extent(xyz, rgb, label)?;
+        Self::build(xyz, rgb, label, options, maxima, xyz, [maxima[0], maxima[1]], &|_| None, Layout::Auto)
+    }
+
+    /// Like [`BlockPlan::new`], with membership and the grid's extent decided
+    /// on `coordinates` (one per point: PointNet's float64 shifted x, y), and
+    /// `locate` naming a point's file and line in errors about one point.
+    pub fn with_coordinates<P: Planar>(
+        xyz: &'a [[f32; 3]],
+        coordinates: &[P],
+        rgb: &'a [[u8; 3]],
+        label: &'a [u8],
+        options: &BlockOptions,
+        locate: Locate<'_>,
+    ) -> Result<Self> {
+        let maxima = room_extent(xyz, rgb, label)?;
+        if coordinates.len() != xyz.len() {
+            return Err(Error::invalid(format!(
+                "{} membership coordinates for {} points; pass one (x, y) per point",
+                coordinates.len(),
+                xyz.len()
+            )));
+        }
+        let limit = planar_maxima(coordinates)?;
+        Self::build(xyz, rgb, label, options, maxima, coordinates, limit, locate, Layout::Auto)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn build<P: Planar>(
+        xyz: &'a [[f32; 3]],
+        rgb: &'a [[u8; 3]],
+        label: &'a [u8],
+        options: &BlockOptions,
+        maxima: [f64; 3],
+        coordinates: &[P],
+        limit: [f64; 2],
+        locate: Locate<'_>,
+        layout: Layout,
+    ) -> Result<Self> {
         let options = *options;
         options.validate()?;
-        let empty = |maxima| BlockPlan { xyz, rgb, label, options, maxima, members: Vec::new(), chunk_lists: Vec::new(), kept: Vec::new(), origins: Vec::new() };
-        let maxima = room_extent(xyz, rgb, label)?;
+        let mut plan = BlockPlan {
+            xyz,
+            rgb,
+            label,
+            options,
+            maxima,
+            buckets: Buckets::Sparse { members: Vec::new(), starts: Vec::new() },
+            kept: Vec::new(),
+            origins: Vec::new(),
+        };
         if xyz.is_empty() {
-            return Ok(empty(maxima));
+            return Ok(plan);
         }
-        let stride = options.stride;
-        let grid = CellGrid::new(&options, maxima)?;
-        let (cells, ny) = (grid.cells, grid.ny);
-
-        // A parallel counting sort of (point, cell) memberships: the points are
-        // cut into chunks, and each chunk sorts its own memberships by cell
-        // (count, prefix sum, fill), in point order. A block's members are then
-        // its runs in every chunk, concatenated in chunk order: increasing index
-        // order, whatever the number of threads. Each chunk's cells are found
-        // once, kept in a chunk-sized buffer for the second pass.
-        //
-        // The chunks' members share one buffer, allocated between the passes
-        // once the totals are known: glibc hands a large freed block out again
-        // (to the next room), where it returned sixteen chunk-sized ones to the
-        // kernel, and fresh memory costs a page fault per 4 KiB, which was a
-        // third of the time of this split (1 M points: 3600 faults a call, now
-        // about 450 after the first).
-        const CHUNKS: usize = 16;
+        let (block_size, stride) = (options.block_size, options.stride);
+        let mut per_axis = [0usize; 2];
+        for axis in 0..2 {
+            per_axis[axis] = match blocks_per_axis(limit[axis], block_size, stride) {
+                Some(n) => n,
+                None => return Err(grid_too_large(coordinates, axis, limit[axis], &options, locate)),
+            };
+        }
+        let [nx, ny] = per_axis;
+        // Both at most 2^31: the product fits.
+        let cells = nx * ny;
+        // Cells a point can be in along one axis: the origins k * stride in
+        // [v - block, v], one more for rounding.
+        let reach = |n: usize| ((block_size / stride).min(n as f64) as usize + 2).min(n) as u64;
+        let per_point = reach(nx) * reach(ny);
         let chunk_len = xyz.len().div_ceil(CHUNKS).max(1);
-        let counted: Vec<(Vec<u32>, Vec<u32>, u32)> = parallel::install(|| {
-            xyz.par_chunks(chunk_len)
-                .map(|chunk| grid.count_chunk(chunk))
-                .collect()
-        })?;
-        // Each chunk's runs, then one spare slot that takes the fast path's
-        // writes for the cells a point is not in, whose cursors do not move.
-        // Zeroed in parallel (16 MB for a 1 M-point room): a recycled block is
-        // not fresh memory, so `vec![0; len]` would memset it on one thread.
-        let len = counted.iter().map(|&(_, _, total)| total as usize + 1).sum();
-        let mut members = Vec::with_capacity(len);
-        parallel::install(|| members.par_extend(rayon::iter::repeat_n(0u32, len)))?;
-        let mut regions = Vec::with_capacity(counted.len());
-        let mut rest = &mut members[..];
-        for &(_, _, total) in &counted {
-            let (region, after) = rest.split_at_mut(total as usize + 1);
-            regions.push(region);
-            rest = after;
-        }
-        let starts: Vec<(Vec<u32>, u32)> = parallel::install(|| {
-            counted
-                .into_par_iter()
-                .zip(regions)
-                .zip(xyz.par_chunks(chunk_len))
-                .enumerate()
-                .map(|(k, (((counts, squares, total), members), chunk))| {
-                    (grid.fill_chunk(counts, &squares, total, members, chunk, (k * chunk_len) as u32), total)
-                })
-                .collect()
-        })?;
-        let mut offset = 0;
-        let chunk_lists: Vec<ChunkMembers> = starts
-            .into_iter()
-            .map(|(starts, total)| {
-                let list = ChunkMembers { offset, len: total as usize, starts };
-                offset += total as usize + 1;
-                list
-            })
-            .collect();
-        let cell_count = |c: usize| chunk_lists.iter().map(|list| list.run(&members, c).len()).sum::<usize>();
-        // Cells kept, in PointNet's order (x outer, y inner), with their counts.
-        let kept: Vec<(usize, usize)> = (0..cells)
-            .map(|c| (c, cell_count(c)))
-            .filter(|&(_, n)| n > 0 && n >= options.min_points)
-            .collect();
-        let origins = kept.iter().map(|&(c, _)| [(c / ny) as f64 * stride, (c % ny) as f64 * stride]).collect();
-        Ok(BlockPlan { members, chunk_lists, kept, origins, ..empty(maxima) })
+        let dense = match layout {
+            Layout::Auto => {
+                nx <= usize::from(u16::MAX)
+                    && ny <= usize::from(u16::MAX)
+                    && cells <= (xyz.len() / 4).max(DENSE_CELLS)
+                    && chunk_len as u64 * per_point < u64::from(u32::MAX)
+            }
+            Layout::Dense => true,
+            Layout::Sparse => false,
+        };
+        let (buckets, kept) = if dense {
+            dense_buckets(coordinates, &options, [nx, ny], limit, chunk_len)?
+        } else {
+            sparse_buckets(coordinates, &options, [nx, ny])?
+        };
+        plan.origins = kept.iter().map(|&(c, _)| [(c / ny) as f64 * stride, (c % ny) as f64 * stride]).collect();
+        plan.buckets = buckets;
+        plan.kept = kept;
+        Ok(plan)
     }
 
     /// The number of blocks kept.
@@ -258,34 +316,299 @@ impl<'a> BlockPlan<'a> {
         self.kept.iter().map(|&(_, n)| n as i64).collect()
     }
 
+    /// Block `b`'s members (room indices, increasing), into `inside`.
+    fn members_into(&self, b: usize, inside: &mut Vec<u32>) {
+        let (cell, n) = self.kept[b];
+        inside.clear();
+        inside.reserve(n);
+        match &self.buckets {
+            Buckets::Dense { members, chunk_lists } => {
+                for list in chunk_lists {
+                    inside.extend_from_slice(list.run(members, cell));
+                }
+            }
+            Buckets::Sparse { members, starts } => inside.extend_from_slice(&members[starts[b]..starts[b] + n]),
+        }
+    }
+
+    /// The whole output, allocated here.
+    pub fn into_blocks(self) -> Result<Blocks> {
+        let rows = self.len() * self.options.num_point;
+        let mut blocks = Blocks {
+            num_point: self.options.num_point,
+            features: vec![0.0; rows * CHANNELS],
+            labels: vec![0; rows],
+            indices: vec![0; rows],
+            origins: self.origins.clone(),
+            counts: self.counts(),
+        };
+        self.fill(&mut blocks.features, &mut blocks.labels, &mut blocks.indices)?;
+        Ok(blocks)
+    }
+
     /// Samples and featurises every block into `features` (B, num_point, 9)
     /// and `labels`, `indices` (B, num_point), all row-major.
     pub fn fill(&self, features: &mut [f32], labels: &mut [u8], indices: &mut [i64]) -> Result<()> {
-        let BlockPlan { xyz, rgb, label, options, maxima, ref members, ref chunk_lists, ref kept, ref origins } = *self;
-        let num_point = options.num_point;
-        check_output(kept.len(), num_point, features, labels, indices)?;
-        if kept.is_empty() {
+        let num_point = self.options.num_point;
+        check_output(self.kept.len(), num_point, features, labels, indices)?;
+        if self.kept.is_empty() {
             return Ok(());
         }
-        let writer = BlockWriter::new(xyz, rgb, label, maxima, options.block_sampling())?;
+        let writer = BlockWriter::new(self.xyz, self.rgb, self.label, self.maxima, self.options.block_sampling())?;
         parallel::install(|| {
             par_block_rows(num_point, features, labels, indices)
                 .enumerate()
                 .map_init(
                     || (Vec::new(), Vec::new()),
                     |(inside, scratch): &mut (Vec<u32>, Vec<Record>), (b, rows)| -> Result<()> {
-                        let (cell, n) = kept[b];
                         // The block's members, in index order, in one buffer.
-                        inside.clear();
-                        inside.reserve(n);
-                        for list in chunk_lists {
-                            inside.extend_from_slice(list.run(members, cell));
-                        }
-                        writer.write(inside, block_seed(options.seed, cell), origins[b], scratch, rows)
+                        self.members_into(b, inside);
+                        let cell = self.kept[b].0;
+                        writer.write(inside, block_seed(self.options.seed, cell), self.origins[b], scratch, rows)
                     },
                 )
                 .collect::<Result<()>>()
         })?
+    }
+}
+
+/// Which bucketing a plan uses: chosen by size, or forced (tests compare them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Layout {
+    Auto,
+    #[cfg_attr(not(test), allow(dead_code))]
+    Dense,
+    #[cfg_attr(not(test), allow(dead_code))]
+    Sparse,
+}
+
+/// Chunks of the dense counting sort.
+const CHUNKS: usize = 16;
+
+/// A grid of up to this many cells is dense whatever the number of points
+/// (its tables are a few hundred KiB a chunk).
+const DENSE_CELLS: usize = 1 << 16;
+
+/// The largest x and y of `coordinates`, checked finite.
+fn planar_maxima<P: Planar>(coordinates: &[P]) -> Result<[f64; 2]> {
+    let scanned: Vec<(bool, [f64; 2])> = parallel::install(|| {
+        coordinates
+            .par_chunks(1 << 16)
+            .map(|chunk| {
+                let (mut finite, mut maxima) = (true, [f64::NEG_INFINITY; 2]);
+                for p in chunk {
+                    let [x, y] = p.xy();
+                    finite &= x.is_finite() && y.is_finite();
+                    maxima = [maxima[0].max(x), maxima[1].max(y)];
+                }
+                (finite, maxima)
+            })
+            .collect()
+    })?;
+    if scanned.iter().any(|&(finite, _)| !finite) {
+        let bad = coordinates.iter().position(|p| !p.xy().iter().all(|v| v.is_finite())).unwrap_or(0);
+        return Err(Error::invalid(format!(
+            "the membership coordinates hold a non-finite value at point {bad}; drop or repair such points first"
+        )));
+    }
+    Ok(scanned.iter().fold([f64::NEG_INFINITY; 2], |m, &(_, c)| [m[0].max(c[0]), m[1].max(c[1])]))
+}
+
+/// The error of a grid too large along `axis`, naming its farthest point.
+fn grid_too_large<P: Planar>(coordinates: &[P], axis: usize, limit: f64, options: &BlockOptions, locate: Locate<'_>) -> Error {
+    let name = ["x", "y"][axis];
+    let farthest = coordinates.iter().position(|p| p.xy()[axis] == limit).unwrap_or(0);
+    let blocks = (limit - options.block_size) / options.stride + 1.0;
+    let message = format!(
+        "this point lies {limit:e} m from the room's minimum corner along {name}: {} m blocks every {} m would need \
+         {blocks:.3e} blocks along {name} (at most {MAX_BLOCKS_PER_AXIS}); is the file in metres? Repair or remove the point",
+        options.block_size, options.stride
+    );
+    match locate(farthest) {
+        Some((path, line)) => Error::Format { path, line, message },
+        None => Error::invalid(format!("the point at index {farthest}: {message}")),
+    }
+}
+
+/// The dense counting sort (see [`CellGrid`]).
+fn dense_buckets<P: Planar>(
+    coordinates: &[P],
+    options: &BlockOptions,
+    [nx, ny]: [usize; 2],
+    limit: [f64; 2],
+    chunk_len: usize,
+) -> Result<(Buckets, Vec<(usize, usize)>)> {
+    let grid = CellGrid::new(options, [nx, ny], limit);
+    let cells = grid.cells;
+    // A parallel counting sort of (point, cell) memberships: the points are
+    // cut into chunks, and each chunk sorts its own memberships by cell
+    // (count, prefix sum, fill), in point order. A block's members are then
+    // its runs in every chunk, concatenated in chunk order: increasing index
+    // order, whatever the number of threads. Each chunk's cells are found
+    // once, kept in a chunk-sized buffer for the second pass.
+    //
+    // The chunks' members share one buffer, allocated between the passes
+    // once the totals are known: glibc hands a large freed block out again
+    // (to the next room), where it returned sixteen chunk-sized ones to the
+    // kernel, and fresh memory costs a page fault per 4 KiB, which was a
+    // third of the time of this split (1 M points: 3600 faults a call, now
+    // about 450 after the first).
+    let counted: Vec<(Vec<u32>, Vec<u32>, u32)> =
+        parallel::install(|| coordinates.par_chunks(chunk_len).map(|chunk| grid.count_chunk(chunk)).collect())?;
+    // Each chunk's runs, then one spare slot that takes the fast path's
+    // writes for the cells a point is not in, whose cursors do not move.
+    // Zeroed in parallel (16 MB for a 1 M-point room): a recycled block is
+    // not fresh memory, so `vec![0; len]` would memset it on one thread.
+    let len: usize = counted.iter().map(|&(_, _, total)| total as usize + 1).sum();
+    if len as u64 > MAX_MEMBERSHIPS {
+        return Err(too_many_memberships(len as u64, options));
+    }
+    let mut members = Vec::new();
+    members.try_reserve_exact(len).map_err(|_| too_many_memberships(len as u64, options))?;
+    parallel::install(|| members.par_extend(rayon::iter::repeat_n(0u32, len)))?;
+    let mut regions = Vec::with_capacity(counted.len());
+    let mut rest = &mut members[..];
+    for &(_, _, total) in &counted {
+        let (region, after) = rest.split_at_mut(total as usize + 1);
+        regions.push(region);
+        rest = after;
+    }
+    let starts: Vec<(Vec<u32>, u32)> = parallel::install(|| {
+        counted
+            .into_par_iter()
+            .zip(regions)
+            .zip(coordinates.par_chunks(chunk_len))
+            .enumerate()
+            .map(|(k, (((counts, squares, total), members), chunk))| {
+                (grid.fill_chunk(counts, &squares, total, members, chunk, (k * chunk_len) as u32), total)
+            })
+            .collect()
+    })?;
+    let mut offset = 0;
+    let chunk_lists: Vec<ChunkMembers> = starts
+        .into_iter()
+        .map(|(starts, total)| {
+            let list = ChunkMembers { offset, len: total as usize, starts };
+            offset += total as usize + 1;
+            list
+        })
+        .collect();
+    let cell_count = |c: usize| chunk_lists.iter().map(|list| list.run(&members, c).len()).sum::<usize>();
+    let kept: Vec<(usize, usize)> =
+        (0..cells).map(|c| (c, cell_count(c))).filter(|&(_, n)| n > 0 && n >= options.min_points).collect();
+    Ok((Buckets::Dense { members, chunk_lists }, kept))
+}
+
+fn too_many_memberships(memberships: u64, options: &BlockOptions) -> Error {
+    Error::invalid(format!(
+        "{} m blocks every {} m put the room's points in {memberships} blocks in all (at most {MAX_MEMBERSHIPS}); \
+         use a stride nearer the block size",
+        options.block_size, options.stride
+    ))
+}
+
+/// The sparse bucketing: every point's cells found exactly (without tables),
+/// the (cell, point) memberships sorted, and runs of at least `min_points`
+/// kept. Memory follows the memberships, not the grid's area.
+fn sparse_buckets<P: Planar>(coordinates: &[P], options: &BlockOptions, [nx, ny]: [usize; 2]) -> Result<(Buckets, Vec<(usize, usize)>)> {
+    let x_rule = AxisRule { cells: nx, block_size: options.block_size, stride: options.stride };
+    let y_rule = AxisRule { cells: ny, ..x_rule };
+    let ranges = |p: &P| {
+        let [x, y] = p.xy();
+        (x_rule.range(x), y_rule.range(y))
+    };
+    let total: u64 = parallel::install(|| {
+        coordinates
+            .par_iter()
+            .map(|p| match ranges(p) {
+                (Some((xl, xh)), Some((yl, yh))) => (xh - xl + 1) as u64 * (yh - yl + 1) as u64,
+                _ => 0,
+            })
+            .sum()
+    })?;
+    if total > MAX_MEMBERSHIPS {
+        return Err(too_many_memberships(total, options));
+    }
+    let mut pairs: Vec<u128> = Vec::new();
+    pairs.try_reserve_exact(total as usize).map_err(|_| too_many_memberships(total, options))?;
+    for (point, p) in coordinates.iter().enumerate() {
+        if let (Some((xl, xh)), Some((yl, yh))) = ranges(p) {
+            for i in xl..=xh {
+                for j in yl..=yh {
+                    // Cell ids below 2^62 (both counts at most 2^31).
+                    let cell = (i * ny + j) as u128;
+                    pairs.push(cell << 32 | point as u128);
+                }
+            }
+        }
+    }
+    parallel::install(|| pairs.par_sort_unstable())?;
+    let mut members = Vec::new();
+    members.try_reserve_exact(pairs.len()).map_err(|_| too_many_memberships(total, options))?;
+    members.extend(pairs.iter().map(|&pair| pair as u32));
+    let (mut kept, mut starts) = (Vec::new(), Vec::new());
+    let mut at = 0;
+    while at < pairs.len() {
+        let cell = pairs[at] >> 32;
+        let end = at + pairs[at..].partition_point(|&pair| pair >> 32 == cell);
+        let n = end - at;
+        if n >= options.min_points {
+            kept.push((cell as usize, n));
+            starts.push(at);
+        }
+        at = end;
+    }
+    Ok((Buckets::Sparse { members, starts }, kept))
+}
+
+/// The cells containing a coordinate along one axis, computed exactly from
+/// the rule (origins `k * stride`, ends `k * stride + block` in float64, as
+/// [`AxisCells`] tabulates them) without a table per cell.
+#[derive(Clone, Copy)]
+struct AxisRule {
+    cells: usize,
+    block_size: f64,
+    stride: f64,
+}
+
+impl AxisRule {
+    fn origin(self, k: usize) -> f64 {
+        k as f64 * self.stride
+    }
+
+    /// The number of `k < cells` with `key(k) <= v` for a key non-decreasing
+    /// in `k` (float64 rounding is monotone), from an estimate `guess`.
+    fn count_at_or_below(self, v: f64, guess: f64, key: impl Fn(usize) -> f64) -> usize {
+        // Start near the estimate, then step to the exact boundary.
+        let mut k = if guess.is_nan() || guess < 0.0 { 0 } else { (guess as usize).min(self.cells) };
+        while k < self.cells && key(k) <= v {
+            k += 1;
+        }
+        while k > 0 && key(k - 1) > v {
+            k -= 1;
+        }
+        k
+    }
+
+    /// `low..=high`, the cells with `origin <= v <= origin + block`; `None`
+    /// when there are none.
+    fn range(self, v: f64) -> Option<(usize, usize)> {
+        // high + 1: origins at or below v.
+        let above = self.count_at_or_below(v, (v / self.stride).floor() + 1.0, |k| self.origin(k));
+        // low: ends strictly below v, i.e. the first k with end >= v.
+        let low = {
+            let guess = ((v - self.block_size) / self.stride).ceil();
+            let mut k = if guess.is_nan() || guess < 0.0 { 0 } else { (guess as usize).min(self.cells) };
+            let end = |k: usize| self.origin(k) + self.block_size;
+            while k < self.cells && end(k) < v {
+                k += 1;
+            }
+            while k > 0 && end(k - 1) >= v {
+                k -= 1;
+            }
+            k
+        };
+        (above > 0 && low < above).then(|| (low, above - 1))
     }
 }
 
@@ -312,33 +635,26 @@ impl CellGrid {
     /// A point kept for the slow path of the fill (see the type's comment).
     const SLOW: u32 = u32::MAX;
 
-    fn new(options: &BlockOptions, maxima: [f64; 3]) -> Result<Self> {
+    /// The grid of `nx` x `ny` cells (each at most 65535, the packing's
+    /// limit: see `unpack`) over a room whose largest x, y are `limit`.
+    fn new(options: &BlockOptions, [nx, ny]: [usize; 2], limit: [f64; 2]) -> Self {
         let (block_size, stride) = (options.block_size, options.stride);
-        let nx = blocks_per_axis(maxima[0], block_size, stride);
-        let ny = blocks_per_axis(maxima[1], block_size, stride);
-        // Cell ranges pack into 16 bits per bound (see `unpack`); the product
-        // then fits a u32 cell index.
-        if nx > usize::from(u16::MAX) || ny > usize::from(u16::MAX) {
-            return Err(Error::invalid(format!(
-                "a {nx} x {ny} grid of blocks is too large (at most 65535 per axis); \
-                 is the room in metres and shifted to the origin?"
-            )));
-        }
-        let cells = nx * ny;
-        let x_cells = AxisCells::new(nx, block_size, stride, maxima[0]);
-        let y_cells = AxisCells::new(ny, block_size, stride, maxima[1]);
-        Ok(CellGrid { x_cells, y_cells, ny, cells })
+        debug_assert!(nx <= usize::from(u16::MAX) && ny <= usize::from(u16::MAX));
+        let x_cells = AxisCells::new(nx, block_size, stride, limit[0]);
+        let y_cells = AxisCells::new(ny, block_size, stride, limit[1]);
+        CellGrid { x_cells, y_cells, ny, cells: nx * ny }
     }
 
     /// A point's cell ranges, packed by [`AxisCells::span`] (x low, y high).
     #[inline]
-    fn span(&self, p: &[f32; 3]) -> u64 {
-        u64::from(self.x_cells.span(f64::from(p[0]))) | u64::from(self.y_cells.span(f64::from(p[1]))) << 32
+    fn span<P: Planar>(&self, p: &P) -> u64 {
+        let [x, y] = p.xy();
+        u64::from(self.x_cells.span(x)) | u64::from(self.y_cells.span(y)) << 32
     }
 
     /// The first pass over a chunk: the start of every cell's run in the
     /// chunk's region, each point's square (or `SLOW`), and the total.
-    fn count_chunk(&self, chunk: &[[f32; 3]]) -> (Vec<u32>, Vec<u32>, u32) {
+    fn count_chunk<P: Planar>(&self, chunk: &[P]) -> (Vec<u32>, Vec<u32>, u32) {
         let (cells, ny) = (self.cells, self.ny);
         // `ny + 1` counts past the last cell leave room for the
         // square of a point in the last cell; they stay 0, as a
@@ -401,7 +717,7 @@ impl CellGrid {
     /// The second pass: writes the chunk's points (indices from `base`) into
     /// its region `members` (its runs, then the spare slot at `total`);
     /// returns the start of every cell's run.
-    fn fill_chunk(&self, mut counts: Vec<u32>, squares: &[u32], total: u32, members: &mut [u32], chunk: &[[f32; 3]], base: u32) -> Vec<u32> {
+    fn fill_chunk<P: Planar>(&self, mut counts: Vec<u32>, squares: &[u32], total: u32, members: &mut [u32], chunk: &[P], base: u32) -> Vec<u32> {
         let (cells, ny) = (self.cells, self.ny);
         let starts = counts[..cells].to_vec();
         let spare = total as usize;
@@ -557,6 +873,12 @@ mod tests {
             .collect()
     }
 
+    /// A plan with the bucketing forced, membership on the float32 xyz.
+    fn forced<'a>(xyz: &'a [[f32; 3]], rgb: &'a [[u8; 3]], label: &'a [u8], options: &BlockOptions, layout: Layout) -> BlockPlan<'a> {
+        let maxima = room_extent(xyz, rgb, label).unwrap();
+        BlockPlan::build(xyz, rgb, label, options, maxima, xyz, [maxima[0], maxima[1]], &|_| None, layout).unwrap()
+    }
+
     fn grid_room() -> (Vec<[f32; 3]>, Vec<[u8; 3]>, Vec<u8>) {
         // Points on a 0.05 m lattice, so many sit exactly on block boundaries.
         let mut xyz = Vec::new();
@@ -576,8 +898,8 @@ mod tests {
         for (size, stride) in [(1.0, 1.0), (1.0, 0.5), (0.7, 0.3)] {
             let options = BlockOptions { block_size: size, stride, min_points: 1, num_point: 64, ..Default::default() };
             let blocks = room_blocks(&xyz, &rgb, &label, &options).unwrap();
-            let nx = blocks_per_axis(3.0, size, stride);
-            let ny = blocks_per_axis(2.2, size, stride);
+            let nx = blocks_per_axis(3.0, size, stride).unwrap();
+            let ny = blocks_per_axis(2.2, size, stride).unwrap();
             let mut b = 0;
             for i in 0..nx {
                 for j in 0..ny {
@@ -613,19 +935,25 @@ mod tests {
             let (rgb, label) = (vec![[0; 3]; xyz.len()], vec![0; xyz.len()]);
             for (size, stride) in [(1.0, 1.0), (1.0, 0.5), (0.7, 0.3), (1.0, 0.25), (0.5, 1.0)] {
                 let options = BlockOptions { block_size: size, stride, min_points: 1, ..Default::default() };
-                let plan = BlockPlan::new(&xyz, &rgb, &label, &options).unwrap();
-                let ny = blocks_per_axis(plan.maxima[1], size, stride);
-                let mut kept = plan.kept.iter();
-                for c in 0..blocks_per_axis(plan.maxima[0], size, stride) * ny {
-                    let inside = members_by_scan(&xyz, (c / ny) as f64 * stride, (c % ny) as f64 * stride, size);
-                    if inside.is_empty() {
-                        continue;
+                // Both bucketings, dense and sparse, must give the rule's blocks.
+                for layout in [Layout::Dense, Layout::Sparse, Layout::Auto] {
+                    let plan = forced(&xyz, &rgb, &label, &options, layout);
+                    let ny = blocks_per_axis(plan.maxima[1], size, stride).unwrap();
+                    let mut kept = plan.kept.iter().enumerate();
+                    let mut members = Vec::new();
+                    for c in 0..blocks_per_axis(plan.maxima[0], size, stride).unwrap() * ny {
+                        let inside = members_by_scan(&xyz, (c / ny) as f64 * stride, (c % ny) as f64 * stride, size);
+                        if inside.is_empty() {
+                            continue;
+                        }
+                        let (b, &kept_cell) = kept.next().expect("a kept block");
+                        assert_eq!(kept_cell, (c, inside.len()), "{layout:?}");
+                        plan.members_into(b, &mut members);
+                        let members: Vec<usize> = members.iter().map(|&i| i as usize).collect();
+                        assert_eq!(members, inside, "cell {c}, block {size}, stride {stride}, {layout:?}");
                     }
-                    assert_eq!(kept.next(), Some(&(c, inside.len())));
-                    let members: Vec<usize> = plan.chunk_lists.iter().flat_map(|list| list.run(&plan.members, c)).map(|&i| i as usize).collect();
-                    assert_eq!(members, inside, "cell {c}, block {size}, stride {stride}");
+                    assert_eq!(kept.next(), None);
                 }
-                assert_eq!(kept.next(), None);
             }
         }
     }
@@ -672,8 +1000,9 @@ mod tests {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         for (size, stride, limit) in [(1.0, 0.5, 12.0), (1.0, 1.0, 9.3), (0.7, 0.3, 3.0), (1.5, 0.1, 2.05), (1.0, 0.5, 0.4), (1.0, 0.5, 1e-40)] {
-            let cells = blocks_per_axis(limit, size, stride);
+            let cells = blocks_per_axis(limit, size, stride).unwrap();
             let table = AxisCells::new(cells, size, stride, limit);
+            let rule = AxisRule { cells, block_size: size, stride };
             let mut values: Vec<f64> = (0..20_000).map(|_| f64::from(rng.random_range(-0.1..limit + 0.1) as f32)).collect();
             // Every boundary, and the float32 values either side of it.
             for k in 0..cells {
@@ -693,6 +1022,9 @@ mod tests {
                 let span = table.span(v);
                 let (low, high) = ((span & 0xffff) as usize, (span >> 16) as usize);
                 assert_eq!((low..=high).collect::<Vec<_>>(), inside, "v = {v}, block {size}, stride {stride}");
+                // The sparse grid's rule without tables, the same cells.
+                let exact = rule.range(v).map_or_else(Vec::new, |(low, high)| (low..=high).collect());
+                assert_eq!(exact, inside, "AxisRule, v = {v}, block {size}, stride {stride}");
             }
         }
     }

@@ -18,9 +18,9 @@ pub mod store;
 #[cfg(feature = "parquet")]
 pub mod manifest;
 
-pub use blocks::{room_blocks, BlockOptions, Blocks, Features, Sampling};
+pub use blocks::{room_blocks, BlockOptions, BlockPlan, Blocks, Features, Sampling};
 pub use random_blocks::{random_blocks, RandomBlockOptions};
-pub use room::{load_room, Action, BadLinePolicy, ReportEntry, Room};
+pub use room::{load_room, Action, BadLinePolicy, ReportEntry, Room, SourceFile};
 
 /// The 13 classes; a label is the index into this list.
 pub const CLASSES: [&str; 13] = [
@@ -28,11 +28,8 @@ pub const CLASSES: [&str; 13] = [
     "bookcase", "board", "clutter",
 ];
 
-/// Label of clutter, which also takes every class name outside the 13
-/// (S3DIS has `stairs`).
+/// Label of clutter, which also takes the class names of
+/// [`room::CLUTTER_ALIASES`] (S3DIS has `stairs`).
 pub const CLUTTER: u8 = 12;
 
-/// The label of an annotation file's class name (its name before the first `_`).
-pub fn class_label(class: &str) -> u8 {
-    CLASSES.iter().position(|&c| c == class).map_or(CLUTTER, |i| i as u8)
-}
+pub use room::class_label;

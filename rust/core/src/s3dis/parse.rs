@@ -83,6 +83,20 @@ fn parse_number(token: &[u8]) -> Option<f64> {
     value.is_finite().then_some(value)
 }
 
+/// The largest coordinate magnitude accepted: float32's largest finite value.
+/// A room keeps float32 coordinates; anything beyond would become infinite.
+pub const MAX_COORDINATE: f64 = f32::MAX as f64;
+
+/// A coordinate token: a finite number within float32's range.
+#[inline]
+fn parse_coordinate(token: &[u8], field: usize) -> Result<f64, LineFault> {
+    let value = parse_number(token).ok_or(LineFault::BadField(field))?;
+    if value.abs() > MAX_COORDINATE {
+        return Err(LineFault::OutOfRange(field));
+    }
+    Ok(value)
+}
+
 /// A colour channel: an integer 0-255, also when written as a float such as
 /// `106.000000`. Fractions and values outside 0-255 are refused.
 #[inline]
@@ -102,21 +116,30 @@ pub enum LineFault {
     FieldCount(usize),
     /// Field `index` (0-based) is not a valid number for its column.
     BadField(usize),
+    /// Coordinate `index` (0-based) is a finite number beyond float32's range
+    /// (a room keeps float32 coordinates, where it would become infinite).
+    OutOfRange(usize),
 }
 
 impl LineFault {
     pub fn describe(&self, line: &[u8]) -> String {
         const COLUMNS: [&str; 6] = ["x", "y", "z", "r", "g", "b"];
+        let token = |i: usize| {
+            line.split(|&b| b == b' ' || b == b'\t').filter(|t| !t.is_empty()).nth(i).unwrap_or_default()
+        };
         match self {
             LineFault::FieldCount(n) => {
                 format!("expected 6 numbers (x y z r g b), found {n} fields")
             }
+            LineFault::OutOfRange(i) => format!(
+                "field {} ({}) is {:?}, beyond float32's range (magnitude at most {:e}); coordinates are metres",
+                i + 1,
+                COLUMNS[*i],
+                escape(token(*i)),
+                f32::MAX
+            ),
             LineFault::BadField(i) => {
-                let token = line
-                    .split(|&b| b == b' ' || b == b'\t')
-                    .filter(|t| !t.is_empty())
-                    .nth(*i)
-                    .unwrap_or_default();
+                let token = token(*i);
                 let kind = if *i < 3 { "a finite number" } else { "an integer 0-255" };
                 format!(
                     "field {} ({}) is {:?}, not {kind}",
@@ -151,7 +174,7 @@ pub fn parse_line(line: &[u8]) -> Result<Point, LineFault> {
         }
         let token = &line[start..position];
         match field {
-            0..=2 => xyz[field] = parse_number(token).ok_or(LineFault::BadField(field))?,
+            0..=2 => xyz[field] = parse_coordinate(token, field)?,
             3..=5 => rgb[field - 3] = parse_channel(token).ok_or(LineFault::BadField(field))?,
             _ => {}
         }

@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::blocks::{room_blocks, BlockOptions, Blocks, CHANNELS};
+use super::blocks::{BlockOptions, Blocks, CHANNELS};
 use super::{CLASSES, CLUTTER};
 use super::room::{load_room, Action, BadLinePolicy, ReportEntry, Room};
 use super::store::{self, ArrayOut, Header};
@@ -183,6 +183,8 @@ pub fn write_room_file(path: &Path, room: &Room, source: &Path) -> Result<()> {
         ArrayOut { name: "xyz", dtype: "<f4", shape: vec![n, 3], bytes: store::f32_bytes(room.xyz.iter().flatten().copied()) },
         ArrayOut { name: "rgb", dtype: "|u1", shape: vec![n, 3], bytes: room.rgb.iter().flatten().copied().collect() },
         ArrayOut { name: "label", dtype: "|u1", shape: vec![n], bytes: room.label.clone() },
+        // The float64 x, y that block membership is decided on (PointNet's).
+        ArrayOut { name: "xy64", dtype: "<f8", shape: vec![room.xy64.len(), 2], bytes: store::f64_bytes(room.xy64.iter().flatten().copied()) },
     ];
     store::write_file(path, "room", &meta, &arrays)
 }
@@ -212,6 +214,12 @@ pub fn read_room_file(path: &Path) -> Result<Room> {
         rgb: rgb.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
         label,
         report: report_of(&header),
+        // Older caches have none: their float32 xyz then decides membership.
+        xy64: match header.array("xy64") {
+            Some(info) => store::f64_values(&store::read_array(path, info)?).chunks_exact(2).map(|p| [p[0], p[1]]).collect(),
+            None => Vec::new(),
+        },
+        sources: Vec::new(),
     })
 }
 
@@ -321,7 +329,7 @@ pub fn split_room(source: &RoomSource, out: &Path, options: &BlockOptions, polic
         None => {}
     }
     let room = load_source(source, policy)?;
-    let blocks = room_blocks(&room.xyz, &room.rgb, &room.label, options)?;
+    let blocks = room.blocks(options)?;
     write_shard(&path, &room, &blocks, options, &source.path)?;
     Ok(RoomDone::new(source, outcome, output, room.len() as u64, room.report).with_blocks(blocks.origins, blocks.counts))
 }
