@@ -1046,6 +1046,92 @@ mod tests {
     }
 
     #[test]
+    fn the_sparse_grid_gives_the_dense_grids_blocks_bit_for_bit() {
+        let (xyz, rgb, label) = grid_room();
+        for (size, stride) in [(1.0, 1.0), (1.0, 0.5), (0.7, 0.3)] {
+            let options = BlockOptions { block_size: size, stride, min_points: 20, num_point: 64, ..Default::default() };
+            let dense = forced(&xyz, &rgb, &label, &options, Layout::Dense).into_blocks().unwrap();
+            let sparse = forced(&xyz, &rgb, &label, &options, Layout::Sparse).into_blocks().unwrap();
+            assert!(!dense.is_empty());
+            assert_eq!(dense, sparse, "block {size}, stride {stride}");
+        }
+    }
+
+    #[test]
+    fn a_fine_grid_costs_the_occupied_cells_not_the_bounding_box() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        // 500 points over 6.5 x 4 m with 0.1 mm blocks: 2.6e9 cells in the
+        // box (a dense table per chunk would be tens of GB), 500 to 2000 occupied.
+        let xyz: Vec<[f32; 3]> = (0..500).map(|_| [rng.random_range(0.0..6.5f32), rng.random_range(0.0..4.0f32), 0.0]).collect();
+        let (rgb, label) = (vec![[0; 3]; 500], vec![0; 500]);
+        let options = BlockOptions { block_size: 1e-4, stride: 1e-4, min_points: 1, num_point: 8, ..Default::default() };
+        let plan = BlockPlan::new(&xyz, &rgb, &label, &options).unwrap();
+        assert!(matches!(plan.buckets, Buckets::Sparse { .. }));
+        let blocks = plan.into_blocks().unwrap();
+        assert!((500..=2000).contains(&blocks.len()), "{}", blocks.len());
+        // Every point is in a block, and each block holds just its square.
+        let mut covered = vec![false; 500];
+        for b in 0..blocks.len() {
+            let [x0, y0] = blocks.origins[b];
+            let inside = members_by_scan(&xyz, x0, y0, 1e-4);
+            assert_eq!(blocks.counts[b] as usize, inside.len());
+            inside.iter().for_each(|&i| covered[i] = true);
+        }
+        assert!(covered.iter().all(|&c| c));
+        // A kilometre-wide scan of two rooms far apart, with 1 m blocks.
+        let mut far: Vec<[f32; 3]> = xyz.iter().map(|p| [p[0], p[1], 1.0]).collect();
+        far.extend(xyz.iter().map(|p| [p[0] + 1000.0, p[1] + 1000.0, 1.0]));
+        let (rgb, label) = (vec![[0; 3]; 1000], vec![0; 1000]);
+        let plan = BlockPlan::new(&far, &rgb, &label, &BlockOptions { min_points: 1, num_point: 8, ..Default::default() }).unwrap();
+        assert!(matches!(plan.buckets, Buckets::Sparse { .. }));
+        assert!(plan.len() <= 2 * 7 * 5 * 4, "{}", plan.len());
+        assert_eq!(plan.origins().last(), Some(&[1006.0, 1003.0]));
+    }
+
+    #[test]
+    fn a_grid_of_too_many_blocks_or_memberships_is_refused_not_wrapped() {
+        let xyz = vec![[0.0f32, 0.0, 0.0], [1e38, 1.0, 2.0], [0.5, 0.5, 0.5]];
+        let (rgb, label) = (vec![[0; 3]; 3], vec![0; 3]);
+        let options = BlockOptions { min_points: 1, ..Default::default() };
+        let error = room_blocks(&xyz, &rgb, &label, &options).unwrap_err().to_string();
+        assert!(error.contains("index 1") && error.contains("along x"), "{error}");
+        assert_eq!(blocks_per_axis(1e38, 1.0, 1.0), None);
+        assert_eq!(blocks_per_axis(f64::NAN, 1.0, 1.0), None);
+        assert_eq!(blocks_per_axis(f64::INFINITY, 1.0, 1.0), None);
+        assert_eq!(blocks_per_axis(0.2, 1.0, 0.5), Some(1));
+        assert_eq!(blocks_per_axis(3.0, 1.0, 0.5), Some(5));
+        // Blocks far wider than the stride put every point in ~1e10 blocks.
+        let xyz = vec![[0.0f32, 0.0, 0.0], [15.0, 15.0, 0.0], [30.0, 30.0, 0.0]];
+        let wide = BlockOptions { block_size: 10.0, stride: 1e-4, min_points: 1, ..Default::default() };
+        let error = room_blocks(&xyz, &[[0; 3]; 3], &[0; 3], &wide).unwrap_err().to_string();
+        assert!(error.contains("stride nearer the block size"), "{error}");
+    }
+
+    #[test]
+    fn float64_coordinates_decide_membership_where_they_are_given() {
+        // x64 = 1.0000000001 rounds to 1.0 in float32: by the float32 value
+        // the point is in blocks 0 and 1, by PointNet's float64 one only in 1.
+        let x64 = [0.0, 1.000_000_000_1, 0.5, 1.7, 2.0];
+        let coordinates: Vec<[f64; 2]> = x64.iter().map(|&x| [x, 0.5]).collect();
+        let xyz: Vec<[f32; 3]> = coordinates.iter().map(|p| [p[0] as f32, p[1] as f32, 0.0]).collect();
+        assert_eq!(xyz[1][0], 1.0);
+        let (rgb, label) = (vec![[0; 3]; 5], vec![0; 5]);
+        let options = BlockOptions { min_points: 1, num_point: 4, ..Default::default() };
+        let by_f32 = room_blocks(&xyz, &rgb, &label, &options).unwrap();
+        let by_f64 = BlockPlan::with_coordinates(&xyz, &coordinates, &rgb, &label, &options, &|_| None).unwrap().into_blocks().unwrap();
+        assert_eq!(by_f32.counts, vec![3, 3]);
+        assert_eq!(by_f64.counts, vec![2, 3]);
+        // The grid's extent is the float64 one too: 2.0000000001 m needs a
+        // third block where its float32 value, 2.0, does not.
+        let mut wider = coordinates.clone();
+        wider[4][0] = 2.000_000_000_1;
+        let blocks = BlockPlan::with_coordinates(&xyz, &wider, &rgb, &label, &options, &|_| None).unwrap().into_blocks().unwrap();
+        assert_eq!(blocks.origins, vec![[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]);
+        assert!(BlockPlan::with_coordinates(&xyz, &wider[1..], &rgb, &label, &options, &|_| None).is_err());
+    }
+
+    #[test]
     fn bad_options_and_mismatched_arrays_are_refused() {
         let (xyz, rgb, label) = grid_room();
         assert!(room_blocks(&xyz, &rgb, &label, &BlockOptions { stride: 0.0, ..Default::default() }).is_err());

@@ -598,6 +598,19 @@ mod tests {
     }
 
     #[test]
+    fn coordinates_beyond_float32_and_non_finite_ones_are_refused() {
+        assert_eq!(parse_line(b"1e39 1 2 3 4 5"), Err(LineFault::OutOfRange(0)));
+        assert_eq!(parse_line(b"1 -3.5e38 2 3 4 5"), Err(LineFault::OutOfRange(1)));
+        // float32's largest value itself is accepted.
+        assert!(parse_line(b"3.4028234e38 1 2 3 4 5").is_ok());
+        for bad in [&b"inf 1 2 3 4 5"[..], b"1 NaN 2 3 4 5", b"1 2 1e400 3 4 5", b"1 2 -infinity 3 4 5"] {
+            assert!(matches!(parse_line(bad), Err(LineFault::BadField(_))), "{}", escape(bad));
+        }
+        let detail = LineFault::OutOfRange(0).describe(b"1e39 1 2 3 4 5");
+        assert!(detail.contains("\"1e39\"") && detail.contains("float32"), "{detail}");
+    }
+
+    #[test]
     fn control_byte_for_a_space_is_read_as_a_space() {
         match repair_line(b"1.5 2.5\x033.5 10 20 30") {
             Repair::Repaired { point: p, detail } => {
