@@ -8,6 +8,7 @@ import numpy.typing as npt
 
 __all__ = [
     "DataFormatError",
+    "RandomBlockSampler",
     "collect_room",
     "farthest_point_sample",
     "find_rooms",
@@ -59,7 +60,7 @@ def num_threads() -> int:
 def load_room(
     room_dir: str, *, on_bad_line: Literal["error", "skip"] = "error"
 ) -> dict[str, Any]:
-    """Fields of a raw S3DIS room: area, name, xyz, offset, rgb, label, report."""
+    """Fields of a raw S3DIS room: area, name, xyz, offset, rgb, label, report, xy64, sources."""
 
 def room_blocks(
     xyz: npt.ArrayLike,
@@ -73,6 +74,8 @@ def room_blocks(
     sampling: str,
     features: str,
     seed: int,
+    xy64: npt.ArrayLike | None = None,
+    sources: list[tuple[str, int]] = ...,
 ) -> tuple[
     npt.NDArray[np.float32],
     npt.NDArray[np.uint8],
@@ -103,6 +106,34 @@ def random_blocks(
     npt.NDArray[np.int64],
 ]:
     """Blocks centred on random room points: the same five arrays as room_blocks."""
+
+class RandomBlockSampler:
+    """A room indexed once for random_blocks draws (holds copies of the arrays)."""
+
+    def __init__(
+        self,
+        xyz: npt.ArrayLike,
+        rgb: npt.ArrayLike,
+        label: npt.ArrayLike,
+        *,
+        block_size: float,
+        num_point: int,
+        min_points: int,
+        sampling: str,
+        features: str,
+        attempts: int,
+    ) -> None: ...
+    def draw(
+        self, count: int, seed: int
+    ) -> tuple[
+        npt.NDArray[np.float32],
+        npt.NDArray[np.uint8],
+        npt.NDArray[np.int64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.int64],
+    ]:
+        """count blocks drawn from seed: the same five arrays as random_blocks."""
+    def __len__(self) -> int: ...
 
 def find_rooms(input: str, *, areas: list[int] = ...) -> list[tuple[str, str, str, bool]]:
     """(area, name, path, cached) of every room under a raw tree, an Area folder or a collect output."""

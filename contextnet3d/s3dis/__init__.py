@@ -4,7 +4,8 @@
   faults of real copies, reporting every repair);
 - :func:`room_blocks` cuts a room into PointNet-style blocks whose points map
   back to the room's points; :func:`random_blocks` draws blocks at random
-  places instead, for training;
+  places instead, for training, and :class:`RandomBlockSampler` draws them
+  again and again from a cell index built once;
 - :func:`prepare` / :func:`collect` prepare a whole tree (resumable, atomic
   writes, a Parquet manifest), over the same Rust code as the
   ``contextnet3d-blocks`` CLI;
@@ -12,7 +13,7 @@
   HDF5 layout (h5py, the ``hdf5`` extra).
 """
 
-from contextnet3d.s3dis.blocks import Blocks, random_blocks, room_blocks
+from contextnet3d.s3dis.blocks import Blocks, RandomBlockSampler, random_blocks, room_blocks
 from contextnet3d.s3dis.hdf5 import HDF5Blocks, export_hdf5, import_hdf5
 from contextnet3d.s3dis.prepare import (
     Preparation,
@@ -30,6 +31,7 @@ __all__ = [
     "Blocks",
     "HDF5Blocks",
     "Preparation",
+    "RandomBlockSampler",
     "PreparedBlocks",
     "ReportEntry",
     "Room",

@@ -57,7 +57,15 @@ def room_blocks(
     axis (at least one), origins ``(i * stride, j * stride)`` in x-major order;
     a point belongs to every block whose closed square contains it; blocks
     with fewer than ``min_points`` points are dropped. The split is one pass of
-    bucketing by grid cell in the Rust core.
+    bucketing by grid cell in the Rust core; its cost follows the occupied
+    cells, not the bounding box.
+
+    Membership and the grid's extent are decided on ``room.xy64`` (the float64
+    shifted coordinates, as PointNet decides them) where the room has them,
+    as a room from :func:`load_room` does; the features are float32 either
+    way. A grid too large to count (an absurd extent, e.g. one point at
+    ``1e38`` m) is a :class:`contextnet3d.DataFormatError` naming that point's
+    file and line.
 
     Args:
         sampling: ``"no-replacement"`` (default) draws distinct points, or all
@@ -84,6 +92,8 @@ def room_blocks(
         sampling=sampling,
         features=features,
         seed=seed,
+        xy64=room.xy64,
+        sources=list(room.sources),
     )
     return Blocks(*arrays)
 
@@ -127,3 +137,66 @@ def random_blocks(
         attempts=attempts,
     )
     return Blocks(*arrays)
+
+
+class RandomBlockSampler:
+    """A room indexed once for drawing random blocks again and again.
+
+    ``sampler.draw(count, seed)`` gives exactly ``random_blocks(room, count,
+    seed=seed, ...)`` with the same options, but the cell index and the
+    sampling records are built once, in the constructor, instead of on every
+    call: for a training loop that draws a fresh set each epoch. The sampler
+    holds copies of the room's arrays (28 bytes a point), not the room. It
+    cannot be pickled: build it where it is used (inside a DataLoader worker,
+    e.g. in the dataset's first ``__getitem__`` or a ``worker_init_fn``).
+
+    Args:
+        room: the room (xyz shifted to the origin).
+        block_size, num_point, min_points, sampling, features, attempts: as
+            for :func:`random_blocks`.
+
+    Raises:
+        ValueError: bad options or arrays.
+    """
+
+    def __init__(
+        self,
+        room: Room,
+        *,
+        block_size: float = 1.0,
+        num_point: int = 4096,
+        min_points: int = 100,
+        sampling: Sampling = "no-replacement",
+        features: Features = "pointnet",
+        attempts: int = 16,
+    ) -> None:
+        self._sampler = _native.RandomBlockSampler(
+            room.xyz,
+            room.rgb,
+            room.label,
+            block_size=block_size,
+            num_point=num_point,
+            min_points=min_points,
+            sampling=sampling,
+            features=features,
+            attempts=attempts,
+        )
+
+    def draw(self, count: int, seed: int) -> Blocks:
+        """Draws ``count`` blocks from ``seed`` (block ``k`` from its own stream).
+
+        Args:
+            count: blocks to draw.
+            seed: e.g. the epoch; the same seed gives the same blocks.
+        """
+        return Blocks(*self._sampler.draw(count, seed))
+
+    def __len__(self) -> int:
+        """The number of points of the room."""
+        return len(self._sampler)
+
+    def __reduce__(self) -> str | tuple[object, ...]:
+        raise TypeError(
+            "a RandomBlockSampler cannot be pickled; build it inside the process that draws "
+            "(for a DataLoader, in the worker: e.g. lazily in the dataset's __getitem__)"
+        )

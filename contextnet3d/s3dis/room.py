@@ -44,7 +44,15 @@ class Room:
         offset: float64 (3,), the raw minimum corner: raw = xyz + offset.
         rgb: uint8 (N, 3).
         label: uint8 (N,), index into :data:`CLASSES`.
-        report: every line repaired or skipped while reading.
+        report: every line repaired or skipped while reading, and every
+            entry of ``Annotations/`` that was not read.
+        xy64: float64 (N, 2), raw x, y minus ``offset`` computed in float64
+            (PointNet's values, of which ``xyz[:, :2]`` is the rounding): the
+            block grid decides membership on these (see
+            :func:`contextnet3d.s3dis.room_blocks`). ``None`` where unknown (a
+            room built from float32 arrays); then ``xyz`` decides.
+        sources: ``(file, first point)`` per annotation file, in point order,
+            so that an error about one point can name its file and line.
     """
 
     area: str
@@ -54,6 +62,8 @@ class Room:
     rgb: npt.NDArray[np.uint8]
     label: npt.NDArray[np.uint8]
     report: list[ReportEntry] = field(default_factory=list)
+    xy64: npt.NDArray[np.float64] | None = None
+    sources: list[tuple[str, int]] = field(default_factory=list)
 
     def __len__(self) -> int:
         return int(self.xyz.shape[0])
@@ -76,6 +86,12 @@ def load_room(
     Rust core); a file's class is its name before the first ``_`` (names
     outside the 13 classes, such as ``stairs``, become ``clutter``).
 
+    Every entry of ``Annotations/`` is accounted for: a file that looks like
+    an annotation file but cannot be read as one (a class name outside the 13
+    and ``stairs``, ``.TXT``, a dangling symlink or loop, a FIFO, a device, a
+    folder) follows ``on_bad_line``; other entries (hidden files, other names)
+    are reported as not read. Only regular files are ever opened.
+
     The known faults of real copies are handled: a control byte is repaired
     where exactly one reading (deleting it or reading it as a space) gives six
     valid numbers; rgb written as floats (``106.000000``), CRLF line ends,
@@ -86,12 +102,14 @@ def load_room(
         room_dir: the room folder, e.g. ``.../Area_1/conferenceRoom_1``.
         on_bad_line: ``"error"`` raises :class:`contextnet3d.DataFormatError`
             (a ``ValueError``) naming the file and line of the first line with
-            no valid reading; ``"skip"`` drops such lines (and empty files)
-            and reports them.
+            no valid reading (a coordinate beyond float32's range, ``1e39``,
+            is one); ``"skip"`` drops such lines (and empty or unreadable
+            files) and reports them.
 
     Raises:
         FileNotFoundError: no ``Annotations`` folder.
-        DataFormatError: a bad line, an empty file, or a room with no points.
+        DataFormatError: a bad line, an empty or unreadable file, a room with
+            no points, or one wider than float32's range.
     """
     fields = _native.load_room(os.fspath(room_dir), on_bad_line=on_bad_line)
     report = [ReportEntry(*entry) for entry in fields.pop("report")]

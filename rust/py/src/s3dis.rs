@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone, RoomSource};
 use contextnet3d_core::s3dis::blocks::BlockPlan;
-use contextnet3d_core::s3dis::{self, BadLinePolicy, BlockOptions, RandomBlockOptions, ReportEntry, Room};
+use contextnet3d_core::s3dis::{self, BadLinePolicy, BlockOptions, RandomBlockOptions, RandomBlockSampler, ReportEntry, Room, SourceFile};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -41,10 +41,20 @@ fn room_dict(py: Python<'_>, room: Room) -> PyResult<Bound<'_, PyDict>> {
     dict.set_item("area", room.area)?;
     dict.set_item("name", room.name)?;
     dict.set_item("offset", Array1::from(room.offset.to_vec()).into_pyarray(py))?;
+    let n = room.xyz.len();
     dict.set_item("xyz", rows(room.xyz).into_pyarray(py))?;
     dict.set_item("rgb", rows(room.rgb).into_pyarray(py))?;
     dict.set_item("label", Array1::from(room.label).into_pyarray(py))?;
     dict.set_item("report", report_rows(room.report))?;
+    // The float64 x, y that block membership is decided on (None where
+    // unknown), and the points' files, to name a point's line in errors.
+    if room.xy64.len() == n && n > 0 {
+        dict.set_item("xy64", rows(room.xy64).into_pyarray(py))?;
+    } else {
+        dict.set_item("xy64", py.None())?;
+    }
+    let sources: Vec<(String, usize)> = room.sources.into_iter().map(|s| (s.path.to_string_lossy().into_owned(), s.first)).collect();
+    dict.set_item("sources", sources)?;
     Ok(dict)
 }
 
@@ -147,8 +157,11 @@ where
 
 /// Cuts a room into blocks; see `contextnet3d.s3dis.room_blocks`.
 /// Returns (features, labels, indices, origins, counts).
+/// `xy64` (float64 (N, 2)), where given, decides membership and the grid's
+/// extent (PointNet's rule); `sources` ((path, first point) per file) lets
+/// an error about one point name its file and line.
 #[pyfunction]
-#[pyo3(signature = (xyz, rgb, label, *, block_size, stride, num_point, min_points, sampling, features, seed))]
+#[pyo3(signature = (xyz, rgb, label, *, block_size, stride, num_point, min_points, sampling, features, seed, xy64 = None, sources = Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 fn room_blocks<'py>(
     py: Python<'py>,
@@ -162,11 +175,31 @@ fn room_blocks<'py>(
     sampling: &str,
     features: &str,
     seed: u64,
+    xy64: Option<&Bound<'py, PyAny>>,
+    sources: Vec<(PathBuf, usize)>,
 ) -> PyResult<BlockArrays<'py>> {
     let options = block_options(block_size, stride, num_point, min_points, sampling, features, seed)?;
     let room = RoomArrays::new(xyz, rgb, label)?;
     let (points, colours, labels) = room.views()?;
-    let plan = py.detach(|| BlockPlan::new(&points, colours, labels, &options)).into_py_result()?;
+    let sources: Vec<SourceFile> = sources.into_iter().map(|(path, first)| SourceFile { path, first }).collect();
+    let locate = |index: usize| s3dis::room::locate_point(&sources, index);
+    let coordinates = match xy64 {
+        Some(value) => {
+            let array = arrays::contiguous::<f64>(value, "xy64", arrays::FLOAT, "float64")?;
+            if array.shape() != [points.len(), 2] {
+                return Err(PyValueError::new_err(format!("xy64 must have shape ({}, 2) like xyz, got {:?}", points.len(), array.shape())));
+            }
+            Some(array)
+        }
+        None => None,
+    };
+    let plan = match &coordinates {
+        Some(array) => {
+            let xy: &[[f64; 2]] = bytemuck::cast_slice(array.as_slice()?);
+            py.detach(|| BlockPlan::with_coordinates(&points, xy, colours, labels, &options, &locate)).into_py_result()?
+        }
+        None => py.detach(|| BlockPlan::with_coordinates(&points, &points, colours, labels, &options, &locate)).into_py_result()?,
+    };
     numpy_blocks(py, plan.len(), num_point, |f, l, i| {
         plan.fill(f, l, i)?;
         Ok((plan.origins().to_vec(), plan.counts()))
@@ -199,6 +232,49 @@ fn random_blocks<'py>(
     let room = RoomArrays::new(xyz, rgb, label)?;
     let (points, colours, labels) = room.views()?;
     numpy_blocks(py, count, num_point, |f, l, i| s3dis::random_blocks::random_blocks_into(&points, colours, labels, &options, f, l, i))
+}
+
+/// A room indexed once for drawing random blocks again and again; see
+/// `contextnet3d.s3dis.RandomBlockSampler`. Holds copies of the arrays.
+#[pyclass(name = "RandomBlockSampler", module = "contextnet3d._native", frozen)]
+struct PyRandomBlockSampler {
+    sampler: RandomBlockSampler,
+}
+
+#[pymethods]
+impl PyRandomBlockSampler {
+    #[new]
+    #[pyo3(signature = (xyz, rgb, label, *, block_size, num_point, min_points, sampling, features, attempts))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        xyz: &Bound<'_, PyAny>,
+        rgb: &Bound<'_, PyAny>,
+        label: &Bound<'_, PyAny>,
+        block_size: f64,
+        num_point: usize,
+        min_points: usize,
+        sampling: &str,
+        features: &str,
+        attempts: usize,
+    ) -> PyResult<Self> {
+        // The stride is the grid's; any valid value will do here.
+        let block = block_options(block_size, 1.0, num_point, min_points, sampling, features, 0)?;
+        let room = RoomArrays::new(xyz, rgb, label)?;
+        let (points, colours, labels) = room.views()?;
+        let sampler = py.detach(|| RandomBlockSampler::new(&points, colours, labels, &block, attempts)).into_py_result()?;
+        Ok(PyRandomBlockSampler { sampler })
+    }
+
+    /// (features, labels, indices, origins, counts) of `count` blocks drawn from `seed`.
+    fn draw<'py>(&self, py: Python<'py>, count: usize, seed: u64) -> PyResult<BlockArrays<'py>> {
+        let sampler = &self.sampler;
+        numpy_blocks(py, count, sampler.options().num_point, |f, l, i| sampler.draw_into(count, seed, f, l, i))
+    }
+
+    fn __len__(&self) -> usize {
+        self.sampler.len()
+    }
 }
 
 /// A room to prepare, as Python sees it: (area, name, path, cached).
@@ -283,6 +359,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_room, m)?)?;
     m.add_function(wrap_pyfunction!(room_blocks, m)?)?;
     m.add_function(wrap_pyfunction!(random_blocks, m)?)?;
+    m.add_class::<PyRandomBlockSampler>()?;
     m.add_function(wrap_pyfunction!(find_rooms, m)?)?;
     m.add_function(wrap_pyfunction!(collect_room, m)?)?;
     m.add_function(wrap_pyfunction!(split_room, m)?)?;

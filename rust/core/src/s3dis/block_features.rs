@@ -204,6 +204,12 @@ impl BlockWriter {
         })
     }
 
+    /// Point `i`'s float32 coordinates.
+    #[inline]
+    pub fn point(&self, i: usize) -> [f32; 3] {
+        self.records[i].0
+    }
+
     /// Samples the block whose members (room indices, increasing) are
     /// `inside` and whose origin is `origin`, drawing from `seed`; `scratch`
     /// is a buffer kept between blocks.

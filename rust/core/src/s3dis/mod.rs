@@ -19,7 +19,7 @@ pub mod store;
 pub mod manifest;
 
 pub use blocks::{room_blocks, BlockOptions, BlockPlan, Blocks, Features, Sampling};
-pub use random_blocks::{random_blocks, RandomBlockOptions};
+pub use random_blocks::{random_blocks, RandomBlockOptions, RandomBlockSampler};
 pub use room::{load_room, Action, BadLinePolicy, ReportEntry, Room, SourceFile};
 
 /// The 13 classes; a label is the index into this list.

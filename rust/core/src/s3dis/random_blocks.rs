@@ -68,46 +68,116 @@ pub fn random_blocks_into(
     indices: &mut [i64],
 ) -> Result<(Vec<[f64; 2]>, Vec<i64>)> {
     options.validate()?;
-    let (count, num_point) = (options.count, options.block.num_point);
-    check_output(count, num_point, features, labels, indices)?;
-    let maxima = room_extent(xyz, rgb, label)?;
-    if count == 0 {
+    check_output(options.count, options.block.num_point, features, labels, indices)?;
+    if options.count == 0 {
+        room_extent(xyz, rgb, label)?;
         return Ok((Vec::new(), Vec::new()));
     }
-    if xyz.is_empty() {
-        return Err(Error::invalid(format!("cannot draw {count} blocks from a room without points")));
+    let sampler = RandomBlockSampler::new(xyz, rgb, label, &options.block, options.attempts)?;
+    sampler.draw_into(options.count, options.block.seed, features, labels, indices)
+}
+
+/// A room made ready for drawing random blocks again and again (a fresh set
+/// every epoch): its cell index and sampling records are built once here,
+/// where [`random_blocks`] builds them on every call, and a draw gives
+/// exactly what `random_blocks` gives for the same seed. It owns copies of
+/// the room's arrays (28 bytes a point), so it outlives them.
+pub struct RandomBlockSampler {
+    grid: PointGrid,
+    writer: BlockWriter,
+    points: usize,
+    /// Size, points, minimum, sampling and features; `seed` is each draw's.
+    block: BlockOptions,
+    attempts: usize,
+}
+
+impl RandomBlockSampler {
+    /// Indexes a room (xyz shifted to the origin) for blocks of `block`'s
+    /// size, points and sampling (its `stride` and `seed` are not used).
+    pub fn new(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], block: &BlockOptions, attempts: usize) -> Result<Self> {
+        RandomBlockOptions { count: 0, block: *block, attempts }.validate()?;
+        let maxima = room_extent(xyz, rgb, label)?;
+        Ok(RandomBlockSampler {
+            grid: PointGrid::new(xyz, block.block_size, maxima),
+            writer: BlockWriter::new(xyz, rgb, label, maxima, block.block_sampling())?,
+            points: xyz.len(),
+            block: *block,
+            attempts,
+        })
     }
-    let grid = PointGrid::new(xyz, options.block.block_size, maxima);
-    let writer = BlockWriter::new(xyz, rgb, label, maxima, options.block.block_sampling())?;
-    let drawn: Vec<([f64; 2], i64)> = parallel::install(|| {
-        par_block_rows(num_point, features, labels, indices)
-            .enumerate()
-            .map_init(
-                || (Vec::new(), Vec::new(), Vec::new()),
-                |(inside, fullest, scratch), (k, rows)| -> Result<([f64; 2], i64)> {
-                    let mut rng = random::generator(options.block.seed, k as u64);
-                    let half = options.block.block_size / 2.0;
-                    let mut origin = [0.0; 2];
-                    fullest.clear();
-                    for _ in 0..options.attempts {
-                        let centre = xyz[rng.random_range(0..xyz.len())];
-                        let candidate = [f64::from(centre[0]) - half, f64::from(centre[1]) - half];
-                        grid.members(candidate, inside);
-                        if fullest.is_empty() || inside.len() > fullest.len() {
-                            std::mem::swap(inside, fullest);
-                            origin = candidate;
+
+    /// The number of points of the room.
+    pub fn len(&self) -> usize {
+        self.points
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points == 0
+    }
+
+    /// The options every draw uses (`seed` as last constructed, unused).
+    pub fn options(&self) -> &BlockOptions {
+        &self.block
+    }
+
+    /// Draws `count` blocks from `seed`.
+    pub fn draw(&self, count: usize, seed: u64) -> Result<Blocks> {
+        let rows = count.checked_mul(self.block.num_point).filter(|&r| r.checked_mul(CHANNELS).is_some()).ok_or_else(|| {
+            Error::invalid(format!("{count} blocks of {} points do not fit in memory", self.block.num_point))
+        })?;
+        let mut blocks = Blocks {
+            num_point: self.block.num_point,
+            features: vec![0.0; rows * CHANNELS],
+            labels: vec![0; rows],
+            indices: vec![0; rows],
+            ..Blocks::default()
+        };
+        (blocks.origins, blocks.counts) = self.draw_into(count, seed, &mut blocks.features, &mut blocks.labels, &mut blocks.indices)?;
+        Ok(blocks)
+    }
+
+    /// [`RandomBlockSampler::draw`] into caller-allocated rows; returns the
+    /// origins and counts.
+    pub fn draw_into(&self, count: usize, seed: u64, features: &mut [f32], labels: &mut [u8], indices: &mut [i64]) -> Result<(Vec<[f64; 2]>, Vec<i64>)> {
+        let num_point = self.block.num_point;
+        check_output(count, num_point, features, labels, indices)?;
+        if count == 0 {
+            return Ok((Vec::new(), Vec::new()));
+        }
+        if self.points == 0 {
+            return Err(Error::invalid(format!("cannot draw {count} blocks from a room without points")));
+        }
+        let (grid, writer, attempts, min_points) = (&self.grid, &self.writer, self.attempts, self.block.min_points);
+        let half = self.block.block_size / 2.0;
+        let drawn: Vec<([f64; 2], i64)> = parallel::install(|| {
+            par_block_rows(num_point, features, labels, indices)
+                .enumerate()
+                .map_init(
+                    || (Vec::new(), Vec::new(), Vec::new()),
+                    |(inside, fullest, scratch), (k, rows)| -> Result<([f64; 2], i64)> {
+                        let mut rng = random::generator(seed, k as u64);
+                        let mut origin = [0.0; 2];
+                        fullest.clear();
+                        for _ in 0..attempts {
+                            let centre = writer.point(rng.random_range(0..self.points));
+                            let candidate = [f64::from(centre[0]) - half, f64::from(centre[1]) - half];
+                            grid.members(candidate, inside);
+                            if fullest.is_empty() || inside.len() > fullest.len() {
+                                std::mem::swap(inside, fullest);
+                                origin = candidate;
+                            }
+                            if fullest.len() >= min_points {
+                                break;
+                            }
                         }
-                        if fullest.len() >= options.block.min_points {
-                            break;
-                        }
-                    }
-                    writer.write(fullest, rng.next_u64(), origin, scratch, rows)?;
-                    Ok((origin, fullest.len() as i64))
-                },
-            )
-            .collect::<Result<Vec<_>>>()
-    })??;
-    Ok(drawn.into_iter().unzip())
+                        writer.write(fullest, rng.next_u64(), origin, scratch, rows)?;
+                        Ok((origin, fullest.len() as i64))
+                    },
+                )
+                .collect::<Result<Vec<_>>>()
+        })??;
+        Ok(drawn.into_iter().unzip())
+    }
 }
 
 /// The room's points bucketed by square cells half a block wide, so a block's
@@ -135,7 +205,8 @@ impl PointGrid {
         // Half a block: a block then touches 3 x 3 cells holding 2.25 times
         // its area in candidates (cells one block wide: 2 x 2 cells, 4 times).
         let size = (block_size / 2.0).max(extent / Self::MAX_PER_AXIS as f64);
-        let per_axis = |limit: f64| ((limit.max(0.0) / size) as usize + 1).min(Self::MAX_PER_AXIS);
+        // Checked in float64 before the cast: at most MAX_PER_AXIS cells.
+        let per_axis = |limit: f64| ((limit.max(0.0) / size).min(Self::MAX_PER_AXIS as f64) as usize + 1).min(Self::MAX_PER_AXIS);
         let mut grid = PointGrid {
             inverse_size: 1.0 / size,
             block_size,
@@ -307,6 +378,26 @@ mod tests {
                 assert_eq!(blocks.labels[b * 256 + k], label[i]);
             }
         }
+    }
+
+    #[test]
+    fn a_sampler_draws_what_random_blocks_draws_for_every_seed() {
+        let (xyz, rgb, label) = room();
+        for features in [Features::PointNet, Features::Centered] {
+            let mut opts = options(12, 0);
+            opts.block.features = features;
+            opts.block.min_points = 2000;
+            let sampler = RandomBlockSampler::new(&xyz, &rgb, &label, &opts.block, opts.attempts).unwrap();
+            for seed in [0, 1, 7, u64::MAX] {
+                opts.block.seed = seed;
+                assert_eq!(sampler.draw(12, seed).unwrap(), random_blocks(&xyz, &rgb, &label, &opts).unwrap(), "seed {seed}");
+            }
+            assert!(sampler.draw(0, 3).unwrap().is_empty());
+        }
+        let empty = RandomBlockSampler::new(&[], &[], &[], &BlockOptions::default(), 4).unwrap();
+        assert!(empty.draw(0, 0).unwrap().is_empty());
+        assert!(empty.draw(1, 0).unwrap_err().to_string().contains("without points"));
+        assert!(RandomBlockSampler::new(&xyz, &rgb, &label, &BlockOptions::default(), 0).is_err());
     }
 
     #[test]
