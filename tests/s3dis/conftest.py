@@ -48,11 +48,20 @@ def reference_load_room(room_dir: Path) -> dict[str, np.ndarray]:
     raw = np.concatenate(parts)
     offset = raw[:, :3].min(axis=0)
     return {
+        # PointNet shifts in float64 and decides block membership on these.
+        "xyz64": raw[:, :3] - offset,
         "xyz": (raw[:, :3] - offset).astype(np.float32),
         "offset": offset,
         "rgb": raw[:, 3:6].astype(np.uint8),
         "label": np.concatenate(labels),
     }
+
+
+def all_real_room_dirs() -> list[Path]:
+    """Every room folder of the sample tree (empty where it is absent)."""
+    if not S3DIS_RAW.is_dir():
+        return []
+    return sorted(p.parent for p in S3DIS_RAW.glob("Area_*/*/Annotations") if p.is_dir())
 
 
 def write_room(root: Path, files: dict[str, bytes], area: str = "Area_9", room: str = "office_1") -> Path:

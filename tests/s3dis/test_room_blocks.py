@@ -1,6 +1,12 @@
 """room_blocks against a numpy reference of PointNet's room2blocks written
 from the reference doc: same block origins and counts, indices drawn from the
-right block, features equal given the indices."""
+right block, features equal given the indices.
+
+Membership is decided on the coordinates the room gives the grid: a room from
+load_room carries PointNet's float64 shifted x, y (``Room.xy64``), so the
+real-room tests compare against a float64 reference read from the raw files;
+the synthetic rooms here are built from float32 arrays (``xy64=None``), so
+their reference is the float32 values widened, as the split then uses."""
 
 from __future__ import annotations
 
@@ -11,11 +17,12 @@ import pytest
 
 from contextnet3d.s3dis import Room, load_room, room_blocks
 
-from .conftest import reference_features, synthetic_room
+from .conftest import reference_features, reference_load_room, synthetic_room
 
 
 def reference_grid(xyz: np.ndarray, block_size: float, stride: float, min_points: int) -> list[tuple[float, float, np.ndarray]]:
-    """PointNet's grid and membership: (x0, y0, member indices) per kept block."""
+    """PointNet's grid and membership: (x0, y0, member indices) per kept block,
+    decided on ``xyz`` in float64 (float32 values are widened exactly)."""
     points = xyz.astype(np.float64)
     limit = points.max(axis=0)
     nx = max(1, int(np.ceil((limit[0] - block_size) / stride)) + 1)
@@ -38,7 +45,7 @@ def reference_grid(xyz: np.ndarray, block_size: float, stride: float, min_points
 def test_real_rooms_match_the_reference_grid_counts_and_features(real_room_dir: Path, block_size: float, stride: float) -> None:
     room = load_room(real_room_dir)
     blocks = room_blocks(room, block_size=block_size, stride=stride, sampling="pointnet", features="pointnet", seed=3)
-    want = reference_grid(room.xyz, block_size, stride, 100)
+    want = reference_grid(reference_load_room(real_room_dir)["xyz64"], block_size, stride, 100)
     assert len(blocks) == len(want) > 0
     np.testing.assert_array_equal(blocks.origins, [[x0, y0] for x0, y0, _ in want])
     np.testing.assert_array_equal(blocks.counts, [len(m) for _, _, m in want])
@@ -64,13 +71,29 @@ def test_centered_features_use_the_block_centre(real_room_dir: Path) -> None:
 def test_no_replacement_sampling_draws_distinct_points_or_all_of_them(real_room_dir: Path) -> None:
     room = load_room(real_room_dir)
     blocks = room_blocks(room, num_point=2048, stride=0.5)
-    want = reference_grid(room.xyz, 1.0, 0.5, 100)
+    want = reference_grid(reference_load_room(real_room_dir)["xyz64"], 1.0, 0.5, 100)
     for b, (_, _, members) in enumerate(want):
         distinct = np.unique(blocks.indices[b])
         if len(members) >= 2048:
             assert len(distinct) == 2048
         else:
             np.testing.assert_array_equal(distinct, members)
+
+
+def test_a_room_without_float64_coordinates_is_split_on_its_float32_ones(real_room_dir: Path) -> None:
+    # The float32 rule differs from PointNet's at block edges (a point at
+    # 5.0000000001 m is 5.0 in float32 and lands in both blocks): it is what a
+    # room made from float32 arrays gets, and it is not PointNet's.
+    loaded = load_room(real_room_dir)
+    room = Room(area=loaded.area, name=loaded.name, xyz=loaded.xyz, offset=loaded.offset, rgb=loaded.rgb, label=loaded.label)
+    assert room.xy64 is None
+    for stride in (1.0, 0.5):
+        blocks = room_blocks(room, stride=stride, num_point=64)
+        want = reference_grid(room.xyz, 1.0, stride, 100)
+        np.testing.assert_array_equal(blocks.counts, [len(m) for _, _, m in want])
+    # Both rules keep every point of the room in some block.
+    exact = room_blocks(loaded, stride=1.0, num_point=64, min_points=1)
+    assert exact.counts.sum() >= len(loaded)
 
 
 @pytest.mark.parametrize(("block_size", "stride"), [(1.0, 0.5), (1.5, 0.7), (0.5, 1.0)])

@@ -76,3 +76,46 @@ fn exit_codes_tell_data_usage_and_io_errors_apart() {
     assert_eq!(run(&["split", raw.to_str().unwrap()]).status.code(), Some(2));
     fs::remove_dir_all(dir).unwrap();
 }
+
+/// A room whose one annotation file has a good grid of points and then `extra`.
+fn room_with_line(root: &Path, extra: &str) -> PathBuf {
+    room(root, 1, "office_1", "wall_1.txt", 500);
+    let file = root.join("Area_1/office_1/Annotations/wall_1.txt");
+    let mut text = fs::read_to_string(&file).unwrap();
+    text.push_str(extra);
+    fs::write(&file, text).unwrap();
+    file
+}
+
+#[test]
+fn an_absurd_extent_fails_its_room_with_file_and_line_as_a_data_error() {
+    // One line 1e38 m away: the grid cannot be counted. Before, the cast
+    // saturated, +1 wrapped, and the room was written with 0 blocks, exit 0.
+    let dir = scratch("absurd");
+    let raw = dir.join("raw");
+    room_with_line(&raw, "1e38 1 2 3 4 5\n");
+    let out = dir.join("out");
+    let result = run(&["split", raw.to_str().unwrap(), out.to_str().unwrap(), "--quiet"]);
+    let message = text(&result.stderr);
+    assert_eq!(result.status.code(), Some(1), "{message}");
+    assert!(message.contains("wall_1.txt, line 501") && message.contains("metres"), "{message}");
+    assert!(!out.join("Area_1/office_1.blocks").exists());
+    fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_value_beyond_float32_is_a_bad_line_not_a_usage_error() {
+    let dir = scratch("f32");
+    let raw = dir.join("raw");
+    room_with_line(&raw, "1e39 1 2 3 4 5\n");
+    let out = dir.join("out");
+    let result = run(&["split", raw.to_str().unwrap(), out.to_str().unwrap(), "--quiet"]);
+    let message = text(&result.stderr);
+    assert_eq!(result.status.code(), Some(1), "{message}");
+    assert!(message.contains("wall_1.txt, line 501") && message.contains("float32"), "{message}");
+    // Skipped and reported when asked; the room's other points are kept.
+    let skipped = run(&["split", raw.to_str().unwrap(), out.to_str().unwrap(), "--quiet", "--on-bad-line", "skip"]);
+    assert_eq!(skipped.status.code(), Some(0), "{}", text(&skipped.stderr));
+    assert!(text(&skipped.stdout).contains("0 lines repaired, 1 skipped"), "{}", text(&skipped.stdout));
+    fs::remove_dir_all(dir).unwrap();
+}
