@@ -3,6 +3,9 @@ test per known fault of real copies and per kind of bad input."""
 
 from __future__ import annotations
 
+import os
+import re
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +32,7 @@ def test_real_rooms_match_the_reference_points_labels_and_shift(real_room_dir: P
     assert room.report == []
 
 
-def test_files_are_read_in_name_order_and_unknown_classes_are_clutter(tmp_path: Path) -> None:
+def test_files_are_read_in_name_order_and_stairs_is_clutter(tmp_path: Path) -> None:
     room_dir = write_room(
         tmp_path,
         {"wall_1.txt": b"0 0 0 1 1 1\n", "stairs_1.txt": b"1 1 1 2 2 2\n", "chair_2.txt": b"2 2 2 3 3 3\n"},
@@ -158,3 +161,66 @@ def test_non_utf8_bytes_are_an_error_naming_the_byte(tmp_path: Path) -> None:
 def test_bad_policy_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="on_bad_line"):
         load_room(write_room(tmp_path, {"wall_1.txt": GOOD}), on_bad_line="ignore")  # type: ignore[arg-type]
+
+
+def test_a_coordinate_beyond_float32_is_a_bad_line_under_the_policy(tmp_path: Path) -> None:
+    # 1e39 is a finite float64 but infinite in float32, the room's dtype.
+    room_dir = write_room(tmp_path, {"wall_1.txt": GOOD + b"1e39 1 2 3 4 5\n"})
+    with pytest.raises(DataFormatError, match=r"wall_1\.txt, line 3: field 1 \(x\) is \"1e39\", beyond float32's range"):
+        load_room(room_dir)
+    room = load_room(room_dir, on_bad_line="skip")
+    assert len(room) == 2 and np.isfinite(room.xyz).all()
+    assert [(e.line, e.action, e.text) for e in room.report] == [(3, "skipped", "1e39 1 2 3 4 5")]
+
+
+def test_a_room_wider_than_float32_names_its_farthest_point(tmp_path: Path) -> None:
+    room_dir = write_room(tmp_path, {"chair_1.txt": b"-3e38 0 0 1 1 1\n", "wall_1.txt": GOOD + b"3e38 0 0 1 1 1\n"})
+    with pytest.raises(DataFormatError, match=r"wall_1\.txt, line 3: .*float32"):
+        load_room(room_dir)
+
+
+def test_a_room_keeps_pointnets_float64_shift_and_its_files(tmp_path: Path) -> None:
+    lines = b"10.001 -3.337 0.5 1 2 3\n15.609 39.505 2.214 4 5 6\n"
+    room = load_room(write_room(tmp_path, {"wall_1.txt": lines, "beam_1.txt": b"12.1 1.2 1.0 7 8 9\n"}))
+    raw = np.array([[12.1, 1.2], [10.001, -3.337], [15.609, 39.505]])  # beam_1 first
+    assert room.xy64 is not None and room.xy64.dtype == np.float64
+    np.testing.assert_array_equal(room.xy64, raw - raw.min(axis=0))
+    np.testing.assert_array_equal(room.xyz[:, :2], (raw - raw.min(axis=0)).astype(np.float32))
+    annotations = tmp_path / "Area_9" / "office_1" / "Annotations"
+    assert room.sources == [(str(annotations / "beam_1.txt"), 0), (str(annotations / "wall_1.txt"), 1)]
+
+
+@pytest.mark.parametrize(
+    ("name", "make", "words"),
+    [
+        ("wal_1.txt", lambda p: p.write_bytes(GOOD), "class \"wal\" is not one of the 13"),
+        ("wall_2.TXT", lambda p: p.write_bytes(GOOD), "lower-case .txt"),
+        ("door_1.txt", lambda p: p.symlink_to(p.with_name("gone.txt")), "dangling symlink"),
+        ("door_2.txt", lambda p: p.symlink_to(p), "symlink that cannot be followed"),
+        ("door_3.txt", lambda p: p.symlink_to("/dev/zero"), "a symlink to a character device"),
+        ("door_4.txt", lambda p: os.mkfifo(p), "FIFO"),
+        ("door_5.txt", lambda p: p.mkdir(), "a folder"),
+    ],
+)
+def test_an_entry_that_looks_like_an_annotation_but_cannot_be_read_is_refused_or_reported(
+    tmp_path: Path, name: str, make: Callable[[Path], object], words: str
+) -> None:
+    room_dir = write_room(tmp_path, {"wall_1.txt": GOOD, "stairs_1.txt": b"1 1 1 2 2 2\n"})
+    entry = room_dir / "Annotations" / name
+    make(entry)
+    # Never opened: a FIFO or /dev/zero would hang the reader.
+    with pytest.raises(DataFormatError, match=re.escape(f"{name}, line 0: ") + ".*" + re.escape(words)):
+        load_room(room_dir)
+    room = load_room(room_dir, on_bad_line="skip")
+    assert len(room) == 3  # wall_1 (2 points) and stairs_1 (clutter)
+    assert [(e.file, e.line, e.action) for e in room.report] == [(str(entry), 0, "skipped")]
+    assert words in room.report[0].detail
+
+
+def test_other_entries_are_reported_as_not_read_and_stairs_is_clutter_silently(tmp_path: Path) -> None:
+    room_dir = write_room(tmp_path, {"wall_1.txt": GOOD, "stairs_1.txt": b"1 1 1 2 2 2\n", "notes.md": b"x", "._wall_1.txt": b"\x00\x05"})
+    room = load_room(room_dir)
+    assert room.label.tolist() == [CLASSES.index("clutter"), CLASSES.index("wall"), CLASSES.index("wall")]
+    reported = {Path(e.file).name: e.detail for e in room.report}
+    assert set(reported) == {"notes.md", "._wall_1.txt"}
+    assert all("not read" in detail for detail in reported.values())

@@ -5,13 +5,15 @@ and has the channels of room_blocks given its indices."""
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 import contextnet3d
-from contextnet3d.s3dis import Room, load_room, random_blocks
+from contextnet3d.s3dis import RandomBlockSampler, Room, load_room, random_blocks
 
 from .conftest import reference_features, synthetic_room
 
@@ -129,3 +131,66 @@ def test_zero_blocks_and_bad_arguments() -> None:
                    rgb=np.zeros((0, 3), np.uint8), label=np.zeros(0, np.uint8))  # fmt: skip
     with pytest.raises(ValueError, match="without points"):
         random_blocks(nowhere, 1)
+
+
+def _same_blocks(a, b) -> None:  # type: ignore[no-untyped-def]
+    for name in ("features", "labels", "indices", "origins", "counts"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"block_size": 0.5, "num_point": 256, "min_points": 50, "sampling": "pointnet", "features": "centered", "attempts": 3},
+    ],
+)
+def test_a_sampler_draws_exactly_what_random_blocks_draws(options: dict[str, object]) -> None:
+    room = synthetic_room(30_000, 9)
+    sampler = RandomBlockSampler(room, **options)  # type: ignore[arg-type]
+    assert len(sampler) == len(room)
+    for seed in (0, 1, 2**63 + 5):
+        _same_blocks(sampler.draw(6, seed), random_blocks(room, 6, seed=seed, **options))  # type: ignore[arg-type]
+    assert len(sampler.draw(0, 0)) == 0
+
+
+def test_a_sampler_on_a_real_room_equals_random_blocks(real_room_dir: Path) -> None:
+    room = load_room(real_room_dir)
+    sampler = RandomBlockSampler(room, num_point=1024)
+    _same_blocks(sampler.draw(10, 4), random_blocks(room, 10, num_point=1024, seed=4))
+
+
+class _Crops(torch.utils.data.Dataset):  # type: ignore[type-arg]
+    """Builds its sampler in the worker, on first use (it cannot be pickled)."""
+
+    def __init__(self, room: Room) -> None:
+        self.room = room
+        self.sampler: RandomBlockSampler | None = None
+
+    def __len__(self) -> int:
+        return 4
+
+    def __getitem__(self, epoch: int) -> np.ndarray:
+        if self.sampler is None:
+            self.sampler = RandomBlockSampler(self.room, num_point=128)
+        return self.sampler.draw(3, epoch).indices
+
+
+def test_a_sampler_built_in_dataloader_workers_gives_the_same_draws() -> None:
+    room = synthetic_room(5_000, 10)
+    loader = torch.utils.data.DataLoader(_Crops(room), batch_size=None, num_workers=2)
+    for epoch, indices in enumerate(loader):
+        np.testing.assert_array_equal(indices, random_blocks(room, 3, num_point=128, seed=epoch).indices)
+    with pytest.raises(TypeError, match="cannot be pickled; build it inside"):
+        pickle.dumps(RandomBlockSampler(room))
+
+
+def test_a_sampler_refuses_what_random_blocks_refuses() -> None:
+    room = synthetic_room(1_000, 11)
+    with pytest.raises(ValueError, match="attempts"):
+        RandomBlockSampler(room, attempts=0)
+    with pytest.raises(ValueError, match="sampling"):
+        RandomBlockSampler(room, sampling="random")  # type: ignore[arg-type]
+    empty = Room(area="A", name="r", xyz=np.zeros((0, 3), np.float32), offset=np.zeros(3), rgb=np.zeros((0, 3), np.uint8), label=np.zeros(0, np.uint8))
+    with pytest.raises(ValueError, match="without points"):
+        RandomBlockSampler(empty).draw(1, 0)

@@ -10,6 +10,8 @@
 
 mod block_features;
 pub mod blocks;
+#[cfg(test)]
+mod fuzz;
 mod parse;
 pub mod prepare;
 pub mod random_blocks;

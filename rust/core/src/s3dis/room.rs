@@ -144,7 +144,7 @@ pub fn locate_point(sources: &[SourceFile], index: usize) -> Option<(PathBuf, u6
 
 /// The 1-based line of a file's `k`-th point (0-based), by the reader's own
 /// rule of which lines give points (a bad line skipped gives none).
-fn line_of_point(bytes: &[u8], k: usize) -> Option<u64> {
+pub(super) fn line_of_point(bytes: &[u8], k: usize) -> Option<u64> {
     let mut seen = 0usize;
     for (number, line) in bytes.split(|&b| b == b'\n').enumerate() {
         if point_of_line(line).is_some() {
@@ -159,7 +159,7 @@ fn line_of_point(bytes: &[u8], k: usize) -> Option<u64> {
 
 /// The point a line (without its `\n`) gives, by the slow path of
 /// `parse_chunk` (which the fast paths equal): parsed, else repaired.
-fn point_of_line(line: &[u8]) -> Option<Point> {
+pub(super) fn point_of_line(line: &[u8]) -> Option<Point> {
     match parse::parse_line(line) {
         Ok(point) if !line.iter().any(|&b| parse::is_control(b)) => Some(point),
         _ if parse::is_empty_line(line) => None,
@@ -341,22 +341,22 @@ fn chunk_ranges(bytes: &[u8]) -> Vec<(usize, usize)> {
 }
 
 /// A bad or repaired line, numbered within its chunk.
-struct Issue {
-    local_line: u64,
-    text: String,
-    outcome: Repair,
+pub(super) struct Issue {
+    pub(super) local_line: u64,
+    pub(super) text: String,
+    pub(super) outcome: Repair,
 }
 
-struct ChunkResult {
-    points: Vec<Point>,
+pub(super) struct ChunkResult {
+    pub(super) points: Vec<Point>,
     /// Lines in the chunk (its `\n` count, plus a final unterminated line).
-    lines: u64,
+    pub(super) lines: u64,
     /// Under [`BadLinePolicy::Error`] parsing stops at the first failed line,
     /// which is then the last issue.
-    issues: Vec<Issue>,
+    pub(super) issues: Vec<Issue>,
 }
 
-fn parse_chunk(bytes: &[u8], policy: BadLinePolicy) -> ChunkResult {
+pub(super) fn parse_chunk(bytes: &[u8], policy: BadLinePolicy) -> ChunkResult {
     let mut points = Vec::with_capacity(bytes.len() / 30 + 1);
     let mut issues = Vec::new();
     let mut lines = 0u64;
