@@ -1,7 +1,7 @@
 """Type stub for the Rust extension module (rust/py). Checked by mypy.stubtest
 in tests/test_native_stub.py so it cannot drift from the module."""
 
-from typing import Any, Literal
+from typing import Any, Literal, final
 
 import numpy as np
 import numpy.typing as npt
@@ -107,11 +107,12 @@ def random_blocks(
 ]:
     """Blocks centred on random room points: the same five arrays as room_blocks."""
 
+@final
 class RandomBlockSampler:
     """A room indexed once for random_blocks draws (holds copies of the arrays)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         xyz: npt.ArrayLike,
         rgb: npt.ArrayLike,
         label: npt.ArrayLike,
@@ -122,7 +123,7 @@ class RandomBlockSampler:
         sampling: str,
         features: str,
         attempts: int,
-    ) -> None: ...
+    ) -> RandomBlockSampler: ...
     def draw(
         self, count: int, seed: int
     ) -> tuple[
