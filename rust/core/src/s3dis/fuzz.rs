@@ -87,11 +87,10 @@ proptest! {
         // (a line without control bytes; others the fast paths refuse).
         let mut padded = line.clone();
         padded.resize(padded.len() + 80, b'\n');
-        for fast in [parse::parse_plain_line(&line, 0), parse::parse_word_line(&padded, 0)] {
-            if let Some((point, next)) = fast {
-                prop_assert_eq!(Ok(point), general.clone());
-                prop_assert!(next <= line.len() || bare.len() == line.len());
-            }
+        for (point, next) in [parse::parse_plain_line(&line, 0), parse::parse_word_line(&padded, 0)].into_iter().flatten() {
+            prop_assert_eq!(Ok(point), general.clone());
+            // The end of the line, or one past it into the padding.
+            prop_assert!(next <= line.len() + 1);
         }
     }
 

@@ -233,6 +233,9 @@ fn special_kind(_: std::fs::FileType) -> &'static str {
     "a special file"
 }
 
+/// An annotation file and the label of its class.
+pub type LabelledFile = (PathBuf, u8);
+
 /// The annotation files of a room folder, in file-name order, with labels,
 /// and report entries for the folder's other entries.
 ///
@@ -244,7 +247,7 @@ fn special_kind(_: std::fs::FileType) -> &'static str {
 /// [`BadLinePolicy::Skip`]; anything else (hidden files such as macOS `._`
 /// copies, other names) is reported as not read. Nothing but regular files
 /// is ever opened, so nothing can hang on a FIFO or an endless device.
-pub fn annotation_files(room_dir: &Path, policy: BadLinePolicy) -> Result<(Vec<(PathBuf, u8)>, Vec<ReportEntry>)> {
+pub fn annotation_files(room_dir: &Path, policy: BadLinePolicy) -> Result<(Vec<LabelledFile>, Vec<ReportEntry>)> {
     let annotations = room_dir.join("Annotations");
     let entries = std::fs::read_dir(&annotations).map_err(|e| {
         let hint = if e.kind() == std::io::ErrorKind::NotFound {
@@ -724,7 +727,8 @@ mod tests {
         use std::os::unix::fs::symlink;
         let good: &[u8] = b"0 0 0 1 1 1\n";
         // (entry, made by, refused under "error")
-        let cases: Vec<(&str, Box<dyn Fn(&Path)>, bool)> = vec![
+        type Case<'a> = (&'a str, Box<dyn Fn(&Path)>, bool);
+        let cases: Vec<Case> = vec![
             ("wal_1.txt", Box::new(move |p: &Path| std::fs::write(p, good).unwrap()), true),
             ("wall_2.TXT", Box::new(move |p: &Path| std::fs::write(p, good).unwrap()), true),
             ("door_1.txt", Box::new(|p: &Path| symlink(p.with_file_name("missing.txt"), p).unwrap()), true),
