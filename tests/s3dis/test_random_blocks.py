@@ -178,9 +178,14 @@ class _Crops(torch.utils.data.Dataset):  # type: ignore[type-arg]
 
 def test_a_sampler_built_in_dataloader_workers_gives_the_same_draws() -> None:
     room = synthetic_room(5_000, 10)
+    # Drawn here first, so the workers fork from a process whose thread pool
+    # is running (they must build their own, not wait on the parent's).
+    want = [random_blocks(room, 3, num_point=128, seed=epoch).indices for epoch in range(4)]
     loader = torch.utils.data.DataLoader(_Crops(room), batch_size=None, num_workers=2)
-    for epoch, indices in enumerate(loader):
-        np.testing.assert_array_equal(indices, random_blocks(room, 3, num_point=128, seed=epoch).indices)
+    got = list(loader)
+    assert len(got) == 4
+    for epoch, indices in enumerate(got):
+        np.testing.assert_array_equal(indices, want[epoch])
     with pytest.raises(TypeError, match="cannot be pickled; build it inside"):
         pickle.dumps(RandomBlockSampler(room))
 

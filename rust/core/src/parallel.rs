@@ -5,6 +5,7 @@
 //! own pool behind a lock and rebuild it on request. Its initial size comes from
 //! `CONTEXTNET3D_NUM_THREADS`, else from the number of available cores.
 
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Arc, RwLock};
 
 use rayon::{ThreadPool, ThreadPoolBuilder};
@@ -15,6 +16,12 @@ use crate::error::{Error, Result};
 pub const NUM_THREADS_VAR: &str = "CONTEXTNET3D_NUM_THREADS";
 
 static POOL: RwLock<Option<Arc<ThreadPool>>> = RwLock::new(None);
+
+/// The process that built `POOL`. A child forked after the pool started (a
+/// torch DataLoader worker, multiprocessing's default on Linux) inherits the
+/// pool but none of its threads: work sent to it would wait for ever, so the
+/// child builds its own (see `pool`).
+static POOL_PID: AtomicU32 = AtomicU32::new(0);
 
 fn build_pool(num_threads: usize) -> Result<Arc<ThreadPool>> {
     ThreadPoolBuilder::new()
@@ -45,15 +52,29 @@ fn default_threads() -> usize {
 }
 
 fn pool() -> Result<Arc<ThreadPool>> {
-    if let Some(pool) = POOL.read().unwrap_or_else(|e| e.into_inner()).as_ref() {
+    let pid = std::process::id();
+    let ours = || POOL_PID.load(Ordering::Acquire) == pid;
+    if let Some(pool) = POOL.read().unwrap_or_else(|e| e.into_inner()).as_ref().filter(|_| ours()) {
         return Ok(Arc::clone(pool));
     }
     let mut slot = POOL.write().unwrap_or_else(|e| e.into_inner());
-    if let Some(pool) = slot.as_ref() {
-        return Ok(Arc::clone(pool));
-    }
-    let pool = build_pool(threads_from_env()?.unwrap_or_else(default_threads))?;
+    let size = match slot.take() {
+        Some(pool) if ours() => {
+            *slot = Some(Arc::clone(&pool));
+            return Ok(pool);
+        }
+        // The parent's pool, after a fork: the same size, new threads. The
+        // old one is leaked, not dropped: its threads do not exist here.
+        Some(inherited) => {
+            let size = inherited.current_num_threads();
+            std::mem::forget(inherited);
+            size
+        }
+        None => threads_from_env()?.unwrap_or_else(default_threads),
+    };
+    let pool = build_pool(size)?;
     *slot = Some(Arc::clone(&pool));
+    POOL_PID.store(pid, Ordering::Release);
     Ok(pool)
 }
 
@@ -65,7 +86,12 @@ pub fn set_num_threads(num_threads: usize) -> Result<()> {
         ));
     }
     let pool = build_pool(num_threads)?;
-    *POOL.write().unwrap_or_else(|e| e.into_inner()) = Some(pool);
+    let mut slot = POOL.write().unwrap_or_else(|e| e.into_inner());
+    if POOL_PID.swap(std::process::id(), Ordering::AcqRel) != std::process::id() {
+        // Inherited across a fork: its threads do not exist here (see `pool`).
+        std::mem::forget(slot.take());
+    }
+    *slot = Some(pool);
     Ok(())
 }
 
