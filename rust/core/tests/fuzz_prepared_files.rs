@@ -38,6 +38,8 @@ fn samples() -> &'static Samples {
             rgb: (0..n).map(|i| [(i % 256) as u8, 20, 30]).collect(),
             label: (0..n).map(|i| (i % 13) as u8).collect(),
             report: Vec::new(),
+            xy64: Vec::new(),
+            sources: Vec::new(),
         };
         let options = BlockOptions {
             block_size: 1.0,
