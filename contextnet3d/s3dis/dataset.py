@@ -24,9 +24,9 @@ import torch
 from torch.utils.data import Dataset, Sampler
 
 from contextnet3d import DataFormatError
-from contextnet3d.s3dis.blocks import Blocks, random_blocks
+from contextnet3d.s3dis.blocks import Blocks, RandomBlockSampler
 from contextnet3d.s3dis.prepare import MANIFEST, load_manifest, read_room_file, read_shard
-from contextnet3d.s3dis.room import CLASSES, Room
+from contextnet3d.s3dis.room import CLASSES
 
 #: Input channels of each channel set, as slices of PointNet's 9: the block-centred
 #: xyz (the paper's XYZ row), with rgb, or all nine.
@@ -147,7 +147,8 @@ class S3DISBlocks(Dataset[dict[str, Any]]):
 
 class S3DISRandomBlocks(Dataset[dict[str, Any]]):
     """Fresh random blocks from collected rooms (``contextnet3d prepare s3dis --collect``)
-    every epoch, through the native ``random_blocks``.
+    every epoch, through the native ``RandomBlockSampler`` (each room indexed once
+    per process).
 
     Room ``r`` gives ``ceil(coverage x points_r / num_point)`` blocks an epoch; item
     ``i`` is one block of its room, drawn from a seed that depends on (seed, epoch,
@@ -194,7 +195,7 @@ class S3DISRandomBlocks(Dataset[dict[str, Any]]):
         self.blocks_per_room = np.maximum(1, np.ceil(coverage * points / num_point)).astype(np.int64)
         self.starts = np.concatenate([[0], np.cumsum(self.blocks_per_room)])
         self.epoch = 0
-        self._open: _Recent[int, Room] = _Recent(OPEN_AT_ONCE)
+        self._open: _Recent[int, RandomBlockSampler] = _Recent(OPEN_AT_ONCE)
 
     @staticmethod
     def _point_count(path: Path) -> int:
@@ -212,11 +213,17 @@ class S3DISRandomBlocks(Dataset[dict[str, Any]]):
     def room_of(self, i: int) -> int:
         return int(np.searchsorted(self.starts, i, side="right") - 1)
 
+    def _sampler(self, r: int) -> RandomBlockSampler:
+        # The room's cell index is built once per room and process, then every
+        # block of the room drawn from it (not rebuilt per block).
+        room = read_room_file(self.rooms[r])
+        return RandomBlockSampler(room, block_size=self.block_size, num_point=self.num_point)
+
     def __getitem__(self, i: int) -> dict[str, Any]:
         r = self.room_of(i)
-        room = self._open.get_or_open(r, lambda k: read_room_file(self.rooms[k]))
+        sampler = self._open.get_or_open(r, self._sampler)
         seed = int(np.random.SeedSequence((self.seed, self.epoch, i)).generate_state(1, np.uint64)[0] >> 1)
-        blocks = random_blocks(room, 1, block_size=self.block_size, num_point=self.num_point, seed=seed)
+        blocks = sampler.draw(1, seed)
         return {
             "points": np.array(blocks.features[0, :, self.channels]),
             "labels": blocks.labels[0].astype(np.int64),
