@@ -135,3 +135,19 @@ def test_bad_arguments_are_refused() -> None:
     holed = Room(area="A", name="r", xyz=xyz, offset=room.offset, rgb=room.rgb, label=room.label)
     with pytest.raises(ValueError, match=r"non-finite value \(NaN\) at index \[700, 1\]; drop or repair"):
         room_blocks(holed)
+
+
+@pytest.mark.parametrize("cut", ["grid", "random"])
+def test_unshifted_coordinates_are_refused_not_cut_into_nothing(cut: str) -> None:
+    # The grid starts at the origin: a room not shifted to its minimum corner
+    # would lose every point below 0 (it gave 0 blocks, silently).
+    from contextnet3d.s3dis import random_blocks
+
+    room = synthetic_room(2000, seed=4)
+    shifted = Room(area=room.area, name=room.name, xyz=room.xyz - np.float32(5.0), offset=room.offset,
+                   rgb=room.rgb, label=room.label)  # fmt: skip
+    with pytest.raises(ValueError, match="negative coordinate .* shifted to its minimum corner"):
+        if cut == "grid":
+            room_blocks(shifted)
+        else:
+            random_blocks(shifted, 4)

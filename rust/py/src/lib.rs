@@ -16,6 +16,11 @@ mod threads;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // rust-numpy loads numpy's C API on its first use, which runs Python code
+    // (numpy's version check). Left to the end of the first long call, a Ctrl-C
+    // landing there made that load fail inside the call (a RuntimeError instead
+    // of KeyboardInterrupt); loading it with the module closes that window.
+    numpy::PyArray1::<u8>::zeros(m.py(), 0, false);
     errors::register(m)?;
     kd_order::register(m)?;
     s3dis::register(m)?;

@@ -116,16 +116,38 @@ pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Re
                         }
                     }
                 }
-                let bad = if finite { None } else { chunk.iter().position(|p| !p.iter().all(|v| v.is_finite())).map(|i| (k << 16) + i) };
+                // Non-finite first, then (the grid starts at the origin) negative.
+                let bad = if finite {
+                    chunk.iter().position(|p| p.iter().any(|&v| v < 0.0)).map(|i| (k << 16) + i)
+                } else {
+                    chunk.iter().position(|p| !p.iter().all(|v| v.is_finite())).map(|i| (k << 16) + i)
+                };
                 (bad, maxima)
             })
             .collect()
     })?;
     if let Some(bad) = scanned.iter().find_map(|&(bad, _)| bad) {
         // Worded as the extension words its own input checks.
-        let axis = xyz[bad].iter().position(|v| !v.is_finite()).unwrap_or(0);
+        if let Some(axis) = xyz[bad].iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(format!(
+                "xyz holds a non-finite value ({}) at index [{bad}, {axis}]; drop or repair such points first",
+                xyz[bad][axis]
+            )));
+        }
+        let axis = xyz[bad].iter().position(|&v| v < 0.0).unwrap_or(0);
+        // A chunk reports its first negative point only when it has no
+        // non-finite one; a later chunk's non-finite point must still win.
+        if let Some(nonfinite) = (0..xyz.len()).find(|&i| !xyz[i].iter().all(|v| v.is_finite())) {
+            let axis = xyz[nonfinite].iter().position(|v| !v.is_finite()).unwrap_or(0);
+            return Err(Error::invalid(format!(
+                "xyz holds a non-finite value ({}) at index [{nonfinite}, {axis}]; drop or repair such points first",
+                xyz[nonfinite][axis]
+            )));
+        }
         return Err(Error::invalid(format!(
-            "xyz holds a non-finite value ({}) at index [{bad}, {axis}]; drop or repair such points first",
+            "xyz holds a negative coordinate ({}) at index [{bad}, {axis}]: blocks are cut on a grid \
+             from the origin, so a room must be shifted to its minimum corner first \
+             (xyz - xyz.min(axis=0), as load_room does)",
             xyz[bad][axis]
         )));
     }

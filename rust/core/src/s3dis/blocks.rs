@@ -873,9 +873,17 @@ mod tests {
             .collect()
     }
 
-    /// A plan with the bucketing forced, membership on the float32 xyz.
+    /// A plan with the bucketing forced, membership on the float32 xyz. The
+    /// maxima are taken here, not by `room_extent`, which refuses negative
+    /// coordinates: the bucketing itself must still leave points outside
+    /// every block out.
     fn forced<'a>(xyz: &'a [[f32; 3]], rgb: &'a [[u8; 3]], label: &'a [u8], options: &BlockOptions, layout: Layout) -> BlockPlan<'a> {
-        let maxima = room_extent(xyz, rgb, label).unwrap();
+        let mut maxima = [f64::NEG_INFINITY; 3];
+        for p in xyz {
+            for axis in 0..3 {
+                maxima[axis] = maxima[axis].max(f64::from(p[axis]));
+            }
+        }
         BlockPlan::build(xyz, rgb, label, options, maxima, xyz, [maxima[0], maxima[1]], &|_| None, layout).unwrap()
     }
 
