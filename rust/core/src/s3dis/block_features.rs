@@ -99,51 +99,43 @@ pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Re
             u32::MAX
         )));
     }
-    // Finiteness and maxima in one parallel pass: per chunk, the first bad
-    // point (if any) and the maxima (plain comparisons, exact in float32).
-    let scanned: Vec<(Option<usize>, [f32; 3])> = parallel::install(|| {
+    // Finiteness, sign and maxima in one parallel pass: per chunk, its first
+    // non-finite point, its first negative one (the grid starts at the
+    // origin) and the maxima (plain comparisons, exact in float32).
+    let scanned: Vec<(Option<usize>, Option<usize>, [f32; 3])> = parallel::install(|| {
         xyz.par_chunks(1 << 16)
             .enumerate()
             .map(|(k, chunk)| {
                 let mut maxima = [f32::NEG_INFINITY; 3];
-                let mut finite = true;
+                let (mut finite, mut minimum) = (true, f32::INFINITY);
                 for p in chunk {
                     for axis in 0..3 {
                         let v = p[axis];
                         finite &= v.is_finite();
+                        minimum = minimum.min(v);
                         if v > maxima[axis] {
                             maxima[axis] = v;
                         }
                     }
                 }
-                // Non-finite first, then (the grid starts at the origin) negative.
-                let bad = if finite {
-                    chunk.iter().position(|p| p.iter().any(|&v| v < 0.0)).map(|i| (k << 16) + i)
-                } else {
-                    chunk.iter().position(|p| !p.iter().all(|v| v.is_finite())).map(|i| (k << 16) + i)
-                };
-                (bad, maxima)
+                // Positions are searched only in a chunk that has such a point.
+                let first = |bad: fn(f32) -> bool| chunk.iter().position(|p| p.iter().any(|&v| bad(v))).map(|i| (k << 16) + i);
+                let nonfinite = if finite { None } else { first(|v| !v.is_finite()) };
+                let negative = if minimum < 0.0 { first(|v| v < 0.0) } else { None };
+                (nonfinite, negative, maxima)
             })
             .collect()
     })?;
-    if let Some(bad) = scanned.iter().find_map(|&(bad, _)| bad) {
-        // Worded as the extension words its own input checks.
-        if let Some(axis) = xyz[bad].iter().position(|v| !v.is_finite()) {
-            return Err(Error::invalid(format!(
-                "xyz holds a non-finite value ({}) at index [{bad}, {axis}]; drop or repair such points first",
-                xyz[bad][axis]
-            )));
-        }
+    // Worded as the extension words its own input checks.
+    if let Some(bad) = scanned.iter().find_map(|&(nonfinite, _, _)| nonfinite) {
+        let axis = xyz[bad].iter().position(|v| !v.is_finite()).unwrap_or(0);
+        return Err(Error::invalid(format!(
+            "xyz holds a non-finite value ({}) at index [{bad}, {axis}]; drop or repair such points first",
+            xyz[bad][axis]
+        )));
+    }
+    if let Some(bad) = scanned.iter().find_map(|&(_, negative, _)| negative) {
         let axis = xyz[bad].iter().position(|&v| v < 0.0).unwrap_or(0);
-        // A chunk reports its first negative point only when it has no
-        // non-finite one; a later chunk's non-finite point must still win.
-        if let Some(nonfinite) = (0..xyz.len()).find(|&i| !xyz[i].iter().all(|v| v.is_finite())) {
-            let axis = xyz[nonfinite].iter().position(|v| !v.is_finite()).unwrap_or(0);
-            return Err(Error::invalid(format!(
-                "xyz holds a non-finite value ({}) at index [{nonfinite}, {axis}]; drop or repair such points first",
-                xyz[nonfinite][axis]
-            )));
-        }
         return Err(Error::invalid(format!(
             "xyz holds a negative coordinate ({}) at index [{bad}, {axis}]: blocks are cut on a grid \
              from the origin, so a room must be shifted to its minimum corner first \
@@ -152,7 +144,7 @@ pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Re
         )));
     }
     let mut maxima = [f64::NEG_INFINITY; 3];
-    for (_, chunk_maxima) in &scanned {
+    for (_, _, chunk_maxima) in &scanned {
         for axis in 0..3 {
             // In chunk order, as a serial scan would take them.
             let v = f64::from(chunk_maxima[axis]);
