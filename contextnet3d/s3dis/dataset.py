@@ -138,9 +138,8 @@ class S3DISBlocks(Dataset[dict[str, Any]]):
     def label_counts(self) -> np.ndarray:
         """Points per class over every block (for class weights)."""
         counts = np.zeros(self.num_classes, np.int64)
-        for name in dict.fromkeys(self._shard):
-            rows = self._row[np.asarray(self._shard) == name]
-            labels = self._read(name).labels[rows]
+        for name, rows in self.manifest.group_by("shard", maintain_order=True).agg(pl.col("row")).iter_rows():
+            labels = self._read(name).labels[np.asarray(rows)]
             counts += np.bincount(labels.ravel(), minlength=self.num_classes)[: self.num_classes]
         return counts
 

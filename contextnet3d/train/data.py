@@ -73,7 +73,10 @@ class EpochShardSampler(Sampler[int]):
         return order[self.rank : end : self.num_replicas]
 
     def __len__(self) -> int:
-        return max(0, len(self._share()) - self.start)
+        # The share's size is arithmetic: no permutation drawn to count it.
+        end = self.length - self.length % self.num_replicas if self.drop_tail else self.length
+        share = len(range(self.rank, end, self.num_replicas))
+        return max(0, share - self.start)
 
     def __iter__(self) -> Iterator[int]:
         return iter(self._share()[self.start :].tolist())
