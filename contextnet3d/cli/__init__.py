@@ -13,6 +13,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+import contextnet3d
 from contextnet3d.cli import prepare_modelnet40, prepare_s3dis, prepare_shapenet_part, train
 
 
@@ -22,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Prepare point-cloud datasets for 3DContextNet, train it and score it.",
         epilog=__doc__.split("\n\n")[1],
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {contextnet3d.__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     prepare = commands.add_parser("prepare", help="prepare a dataset for training")
     datasets = prepare.add_subparsers(dest="dataset", required=True, metavar="DATASET")

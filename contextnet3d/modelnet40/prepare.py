@@ -22,10 +22,10 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 import polars as pl
-from tqdm.auto import tqdm
 
 from contextnet3d import DataFormatError, set_num_threads
 from contextnet3d.io import write_atomically
+from contextnet3d.progress import progress_bar
 from contextnet3d.io.chunks import (
     ChunkStore,
     fingerprint,
@@ -197,7 +197,7 @@ def prepare_modelnet40(
         workers: processes parsing or sampling shapes at once (meshes and the
             resampled text files; HDF5 files are read in this process). The
             result does not depend on it.
-        progress: show a tqdm progress bar.
+        progress: a progress bar (one summary line when stderr is not a terminal).
 
     Returns:
         What was done; ``outcome == "unchanged"`` when ``out`` already held
@@ -241,7 +241,7 @@ def prepare_modelnet40(
         if pool is None
         else (lambda chunk: pool.map(_read, [s.read for s in chunk], chunksize=4))
     )
-    bar = tqdm(total=len(shapes), unit="shape", desc=f"modelnet40 {layout.source}", disable=not progress)
+    bar = progress_bar(total=len(shapes), unit="shape", desc=f"modelnet40 {layout.source}", enabled=progress)
     try:
         for split in SPLITS:
             split_shapes = layout.shapes[split]

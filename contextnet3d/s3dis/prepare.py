@@ -13,10 +13,10 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 import polars as pl
-from tqdm.auto import tqdm
 
 from contextnet3d import DataFormatError, _native
 from contextnet3d.io import write_atomically
+from contextnet3d.progress import progress_bar
 from contextnet3d.s3dis.blocks import Blocks, Features, Sampling
 from contextnet3d.s3dis.room import ReportEntry, Room
 from contextnet3d.s3dis.store import read_container
@@ -131,7 +131,7 @@ def _run(
     _native.check_disk(sources, os.fspath(out_path), split=split)
     result = Preparation(out=out_path, kind=kind)
     with _native.LockedOutput(os.fspath(out_path), wait=wait_for_lock) as lock:
-        bar = tqdm(sources, unit="room", desc=kind, disable=not progress)
+        bar = progress_bar(sources, unit="room", desc=kind, enabled=progress)
         for source in bar:
             bar.set_postfix_str(f"{source[0]}/{source[1]}")
             try:

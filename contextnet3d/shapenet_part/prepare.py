@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 import polars as pl
-from tqdm.auto import tqdm
 
 from contextnet3d import DataFormatError
 from contextnet3d.io import write_atomically
+from contextnet3d.progress import progress_bar
 from contextnet3d.io.chunks import (
     ChunkStore,
     fingerprint,
@@ -109,7 +109,7 @@ def prepare_shapenet_part(
     Args:
         raw: the dataset folder (holding ``synsetoffset2category.txt``).
         out: output folder (made if missing).
-        progress: show a tqdm progress bar.
+        progress: a progress bar (one summary line when stderr is not a terminal).
 
     Returns:
         What was done; ``outcome == "unchanged"`` when ``out`` already held it.
@@ -137,7 +137,7 @@ def prepare_shapenet_part(
     store = ChunkStore(out_path / PARTIAL)
     names: list[str] = []
     failures: list[tuple[str, Exception]] = []
-    with tqdm(total=len(shapes), unit="shape", desc="shapenet-part", disable=not progress) as bar:
+    with progress_bar(total=len(shapes), unit="shape", desc="shapenet-part", enabled=progress) as bar:
         for start in range(0, len(shapes), CHUNK):
             chunk = shapes[start : start + CHUNK]
             name = f"shapes-{start // CHUNK:05d}"

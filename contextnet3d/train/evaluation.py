@@ -10,6 +10,7 @@ import torch
 from torch import nn
 from torch.utils.data import Dataset
 
+from contextnet3d.progress import progress_bar
 from contextnet3d.train.data import EpochShardSampler, TransformedDataset, make_loader
 from contextnet3d.train.distributed import World
 from contextnet3d.train.precision import autocast
@@ -39,8 +40,6 @@ def score(
     Each process scores its share (no sample twice); the metric is then summed over
     the processes, so every process returns the pooled result.
     """
-    from tqdm.auto import tqdm
-
     world = world or World()
     data = TransformedDataset(dataset, task.transform("val"), seed)
     sampler = EpochShardSampler(
@@ -54,7 +53,7 @@ def score(
     model.eval()
     metric = task.new_metric(device)
     try:
-        for batch in tqdm(loader, desc="evaluate", unit="batch", disable=not (progress and world.is_main), leave=False):
+        for batch in progress_bar(loader, desc="evaluate", unit="batch", enabled=progress and world.is_main, leave=False):
             batch = to_device(batch, device)
             with autocast(precision, device):
                 logits = task.forward(model, batch)

@@ -34,6 +34,7 @@ from torch.nn.modules.batchnorm import _BatchNorm
 from torch.nn.parallel import DistributedDataParallel
 
 from contextnet3d.io import write_atomically
+from contextnet3d.progress import progress_bar
 from contextnet3d.layers.global_batch_norm import use_global_batch_norm
 from contextnet3d.train.checkpoints import load_checkpoint, restore_rng_states, rng_states, save_checkpoint
 from contextnet3d.train.config import TrainConfig, save_config
@@ -312,7 +313,6 @@ class Trainer:
     def fit(self) -> dict[str, Any]:
         """Trains to the end (or the budget) and returns the final validation summary."""
         from torch.utils.tensorboard import SummaryWriter
-        from tqdm.auto import tqdm
 
         c, p, world = self.config, self.position, self.world
         writer = SummaryWriter(self.run_dir / "tensorboard", purge_step=p.step or None) if world.is_main else None
@@ -332,9 +332,10 @@ class Trainer:
                 losses: list[torch.Tensor] = []
                 pending_from = p.step
                 self.net.train()
-                bar = tqdm(
+                # No summary line off a terminal: fit() logs its own line per epoch.
+                bar = progress_bar(
                     loader, desc=f"epoch {p.epoch + 1}/{c.optim.epochs}", unit="step",
-                    disable=not (self.progress and world.is_main), leave=False,
+                    enabled=self.progress and world.is_main, summary=False, leave=False,
                     initial=p.step_in_epoch, total=p.step_in_epoch + len(loader),
                 )  # fmt: skip
                 started = time.perf_counter()
