@@ -237,3 +237,30 @@ fn bad_arguments_are_refused_before_any_work_with_what_is_allowed() {
     assert!(!out.exists(), "nothing is made when an argument is wrong");
     fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn off_a_terminal_a_run_draws_no_bar_and_prints_its_summary_line() {
+    let dir = scratch("no-tty");
+    room(&dir.join("raw"), 1, "office_1", "wall_1.txt", 500);
+    let (raw, out) = (dir.join("raw"), dir.join("out"));
+    // No --quiet: stderr is a pipe here, as in a CI log.
+    let split = run(&["split", raw.to_str().unwrap(), out.to_str().unwrap(), "--num-point", "64"]);
+    assert!(split.status.success(), "{}", text(&split.stderr));
+    assert_eq!(text(&split.stderr), "", "a bar or its redraws reached a log");
+    let summary = text(&split.stdout);
+    assert_eq!(summary.lines().count(), 1, "{summary}");
+    assert!(summary.starts_with("split: 1 rooms (1 written, 0 already done, 0 redone)"), "{summary}");
+    fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn version_is_the_workspace_version() {
+    // The workspace manifest read as text: the one place the version is kept.
+    let manifest = fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../Cargo.toml")).unwrap();
+    let section = &manifest[manifest.find("[workspace.package]").unwrap()..];
+    let line = section.lines().find(|l| l.trim_start().starts_with("version")).unwrap();
+    let version = line.split('"').nth(1).unwrap();
+    let shown = run(&["--version"]);
+    assert!(shown.status.success());
+    assert_eq!(text(&shown.stdout).trim(), format!("contextnet3d-blocks {version}"));
+}
