@@ -14,6 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from contextnet3d.cli import prepare_modelnet40, prepare_s3dis, prepare_shapenet_part, train
+from contextnet3d.cli import predict
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     prepare_modelnet40.register(datasets)
     prepare_shapenet_part.register(datasets)
     train.register(commands)
+    predict.register(commands)
     return parser
 
 

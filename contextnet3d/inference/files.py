@@ -1,0 +1,224 @@
+"""Labelling files: each input read, labelled (whole, or tile by tile) and its
+outputs written into one run folder that can be resumed (``contextnet3d predict``)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from contextnet3d.inference import outputs
+from contextnet3d.inference.predictor import Predictor
+from contextnet3d.inference.scene import PredictOptions, SceneArrays, predict_scene, scene_arrays
+
+#: Suffixes of LAS input, whose labelled copy is written back in its own format.
+LAS_SUFFIXES = (".las", ".laz")
+
+
+@dataclass(frozen=True, eq=False)
+class InputScene:
+    """An input file read for inference.
+
+    Attributes:
+        path: the file or folder.
+        arrays: its points as inference reads them.
+        offset: float64 (3,): original coordinates = xyz + offset.
+    """
+
+    path: Path
+    arrays: SceneArrays
+    offset: npt.NDArray[np.float64]
+
+    def original_xyz(self) -> npt.NDArray[np.float64]:
+        xyz = self.arrays.xyz.astype(np.float64)
+        xyz[:, :2] = self.arrays.xy64
+        return xyz + self.offset
+
+
+def read_input(path: str | os.PathLike[str]) -> InputScene:
+    """Reads a scene: any format of ``contextnet3d.scenes.read_scene`` where that
+    module is present, an S3DIS room folder, a collected ``.room`` file, or an
+    ``.npy`` array of ``x y z`` or ``x y z r g b`` rows.
+
+    Raises:
+        FileNotFoundError: no such input.
+        ValueError: a format that cannot be read, naming the file.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"input {path} not found")
+    if path.is_dir() and (path / "Annotations").is_dir():
+        from contextnet3d.s3dis import load_room
+
+        room = load_room(path)
+        return InputScene(path, scene_arrays(room, str(path)), np.asarray(room.offset, np.float64))
+    if path.suffix == ".room":
+        from contextnet3d.s3dis import read_room_file
+
+        room = read_room_file(path)
+        return InputScene(path, scene_arrays(room, str(path)), np.asarray(room.offset, np.float64))
+    try:
+        from contextnet3d.scenes import read_scene  # type: ignore[import-not-found, unused-ignore]
+    except ImportError:
+        read_scene = None
+    if read_scene is not None and path.suffix.lower() != ".npy":
+        scene = read_scene(path)
+        return InputScene(path, scene_arrays(scene, str(path)), np.asarray(scene.offset, np.float64))
+    if path.suffix.lower() == ".npy":
+        return _read_npy(path)
+    raise ValueError(f"{path}: cannot read this input (an S3DIS room folder, a .room file or an .npy array)")
+
+
+def _read_npy(path: Path) -> InputScene:
+    data = np.load(path, allow_pickle=False)
+    if data.ndim != 2 or data.shape[1] not in (3, 6) or len(data) == 0:
+        raise ValueError(f"{path}: an .npy scene is (N, 3) x y z or (N, 6) x y z r g b rows, got shape {data.shape}")
+    xyz64 = np.asarray(data[:, :3], np.float64)
+    if not np.isfinite(xyz64).all():
+        bad = int(np.flatnonzero(~np.isfinite(xyz64).all(axis=1))[0])
+        raise ValueError(f"{path}: row {bad} holds a non-finite coordinate")
+    offset = xyz64.min(axis=0)
+    shifted = xyz64 - offset
+    rgb = None
+    if data.shape[1] == 6:
+        colour = np.asarray(data[:, 3:6])
+        rgb = colour.astype(np.uint8) if colour.max(initial=0) > 1.0 else (colour * 255).round().astype(np.uint8)
+    arrays = SceneArrays(shifted.astype(np.float32), shifted[:, :2].copy(), rgb, None, str(path))
+    return InputScene(path, arrays, offset)
+
+
+def output_stem(out_dir: Path, path: Path) -> Path:
+    """``OUT/<name>``: the input's name without its suffix; an S3DIS room
+    (folder or ``.room``) inside ``Area_N`` is ``Area_N_<room>``, since every
+    area has its ``office_1``."""
+    name = path.name
+    if path.parent.name.startswith("Area_") and (path.suffix == ".room" or (path / "Annotations").is_dir()):
+        name = f"{path.parent.name}_{name}"
+    for suffix in (".npy", ".room", *LAS_SUFFIXES, ".ply", ".pcd", ".txt", ".xyz"):
+        if name.lower().endswith(suffix):
+            name = name[: -len(suffix)]
+            break
+    return out_dir / name
+
+
+def _run_record(predictor: Predictor, options: PredictOptions, color_by: str) -> dict[str, Any]:
+    record = {k: v for k, v in asdict(options).items() if k not in ("progress", "probabilities", "batch_size")}
+    return {"checkpoint": predictor.source, "color_by": color_by, **record}
+
+
+def label_files(
+    checkpoint: str | os.PathLike[str] | Predictor,
+    inputs: Sequence[str | os.PathLike[str]],
+    out_dir: str | os.PathLike[str],
+    *,
+    options: PredictOptions | None = None,
+    color_by: outputs.ColorBy = "prediction",
+    device: str = "auto",
+    tile_size: float | None = None,
+    progress: bool = False,
+    report: Any = None,
+) -> list[dict[str, Any]]:
+    """Labels every point of each input and writes its outputs into ``out_dir``.
+
+    An input whose ``<name>.summary.json`` already records the same checkpoint
+    and options is skipped (a rerun resumes); the others are (re)written.
+
+    Args:
+        checkpoint: a checkpoint file, a run folder, or a loaded :class:`Predictor`.
+        inputs: scene files or folders; two with the same name are refused.
+        out_dir: the run folder (created).
+        options: covering, batching and seed.
+        color_by: the PLY's colours: ``prediction``, ``truth`` or ``error``.
+        device: ``auto``, ``cpu``, ``cuda``, ``cuda:K``.
+        tile_size: label tile by tile with tiles of this side in metres
+            (scans larger than memory); None labels each input whole.
+        progress: tqdm bars.
+        report: called with one line per input (e.g. ``print``), or None.
+
+    Returns:
+        Each input's summary, in input order.
+    """
+    options = options or PredictOptions(progress=progress)
+    predictor = checkpoint if isinstance(checkpoint, Predictor) else Predictor.from_checkpoint(checkpoint, device)
+    out_dir = Path(out_dir)
+    paths = [Path(p) for p in inputs]
+    stems = [output_stem(out_dir, p) for p in paths]
+    seen: dict[Path, Path] = {}
+    for path, stem in zip(paths, stems):
+        if stem in seen:
+            raise ValueError(f"inputs {seen[stem]} and {path} would both write {stem.name}.*; label them into different --out folders")
+        seen[stem] = path
+        if not path.exists():
+            raise FileNotFoundError(f"input {path} not found")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    run = _run_record(predictor, options, color_by)
+    summaries = []
+    for path, stem in zip(paths, stems):
+        summary_path = stem.with_name(stem.name + ".summary.json")
+        done = outputs.read_summary(summary_path)
+        if done is not None and done.get("run") == run:
+            summaries.append(done)
+            if report:
+                report(f"{path}: already labelled in {summary_path}, skipped")
+            continue
+        summary = label_one(predictor, path, stem, options, color_by=color_by, tile_size=tile_size, run=run)
+        summaries.append(summary)
+        if report:
+            scores = summary.get("scores")
+            extra = f", OA {scores['overall_accuracy']:.4f}, mIoU {scores['miou']:.4f}" if scores else ""
+            report(f"{path}: {summary['points']} points labelled{extra} -> {stem}.*")
+    return summaries
+
+
+def label_one(
+    predictor: Predictor,
+    path: Path,
+    stem: Path,
+    options: PredictOptions,
+    *,
+    color_by: outputs.ColorBy,
+    tile_size: float | None,
+    run: dict[str, Any],
+) -> dict[str, Any]:
+    """Labels one input and writes its outputs (summary last)."""
+    if tile_size is not None:
+        from contextnet3d.inference.tiles import label_file_tiled
+
+        return label_file_tiled(predictor, path, stem, options, color_by=color_by, tile_size=tile_size, run=run)
+    scene = read_input(path)
+    truth = scene.arrays.labels
+    if color_by != "prediction" and not outputs.labels_in_space(truth, predictor.num_classes):
+        raise ValueError(f"{path}: --color-by {color_by} needs ground-truth labels in the network's classes; it has none")
+    predictor.check_input(str(path), has_colour=scene.arrays.rgb is not None)
+    prediction = predict_scene(predictor, scene.arrays, options)
+    labels = prediction.labels
+    outputs.write_labels(stem.with_name(stem.name + ".labels.npy"), labels)
+    rgb = outputs.colours(labels, truth, predictor.num_classes, color_by)
+    outputs.write_ply(stem.with_name(stem.name + ".ply"), scene.original_xyz(), rgb, labels)
+    write_las_copy(path, stem, labels)
+    summary = {
+        "input": str(path),
+        "run": run,
+        "blocks": prediction.num_blocks,
+        "passes": prediction.num_passes,
+        **outputs.summarize(labels, truth, predictor.class_names),
+    }
+    outputs.write_summary(stem.with_name(stem.name + ".summary.json"), summary)
+    return summary
+
+
+def write_las_copy(path: Path, stem: Path, labels: npt.NDArray[np.int64]) -> None:
+    """For LAS/LAZ input, the input with its classification set to ``labels``."""
+    suffix = path.suffix.lower()
+    if suffix not in LAS_SUFFIXES:
+        return
+    from contextnet3d.io import write_atomically
+    from contextnet3d.scenes import write_las_with_labels  # type: ignore[import-not-found, unused-ignore]
+
+    target = stem.with_name(stem.name + suffix)
+    write_atomically(target, lambda p: write_las_with_labels(path, p, labels))

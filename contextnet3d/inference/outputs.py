@@ -1,0 +1,157 @@
+"""What ``contextnet3d predict`` writes for each input, every file atomically:
+
+- ``<name>.ply``: the points in the input's own coordinates (float64 x, y, z),
+  coloured by class (``--color-by prediction|truth|error``), with a ``label``
+  property (the predicted class);
+- ``<name>.las`` / ``<name>.laz`` (LAS/LAZ input only): the input with its
+  classification set to the predicted class, every other attribute kept;
+- ``<name>.labels.npy``: int64 (N,) predicted classes in the input's point order;
+- ``<name>.summary.json``: per-class counts and, when the input carries labels in
+  the network's label space, OA / mIoU / mean class accuracy / per-class IoU.
+
+``summary.json`` is written last: an input whose summary exists (for the same
+checkpoint and options) is complete, and a rerun skips it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from contextnet3d.io import write_atomically
+from contextnet3d.metrics import ConfusionMatrix
+from contextnet3d.train.tasks import json_number
+
+ColorBy = Literal["prediction", "truth", "error"]
+
+#: The usual S3DIS class colours (ceiling ... clutter), 0-255.
+S3DIS_PALETTE = np.array(
+    [
+        [0, 255, 0], [0, 0, 255], [0, 255, 255], [255, 255, 0], [255, 0, 255], [100, 100, 255],
+        [200, 200, 100], [170, 120, 200], [255, 0, 0], [200, 100, 100], [10, 200, 100],
+        [200, 200, 200], [50, 50, 50],
+    ],
+    dtype=np.uint8,
+)  # fmt: skip
+#: ``error``: correct points grey, wrong ones red, points without truth black.
+CORRECT, WRONG, UNKNOWN = (170, 170, 170), (230, 30, 30), (0, 0, 0)
+
+
+def palette(num_classes: int) -> npt.NDArray[np.uint8]:
+    """One colour per class: the S3DIS colours for 13 classes, else evenly spaced hues."""
+    if num_classes == len(S3DIS_PALETTE):
+        return S3DIS_PALETTE
+    import colorsys
+
+    hues = [colorsys.hsv_to_rgb(k / max(1, num_classes), 0.8, 0.95) for k in range(num_classes)]
+    return (np.array(hues) * 255).round().astype(np.uint8)
+
+
+def labels_in_space(truth: npt.NDArray[np.int64] | None, num_classes: int) -> bool:
+    """Whether ground truth can be scored against the network's classes."""
+    return truth is not None and len(truth) > 0 and int(truth.min()) >= 0 and int(truth.max()) < num_classes
+
+
+def colours(
+    predicted: npt.NDArray[np.int64], truth: npt.NDArray[np.int64] | None, num_classes: int, color_by: ColorBy
+) -> npt.NDArray[np.uint8]:
+    """Per-point colours (N, 3) for the PLY.
+
+    Raises:
+        ValueError: ``truth`` or ``error`` asked for an input without usable labels.
+    """
+    table = palette(num_classes)
+    if color_by == "prediction":
+        return table[predicted]
+    if not labels_in_space(truth, num_classes):
+        raise ValueError(f"--color-by {color_by} needs ground-truth labels in the network's {num_classes} classes")
+    assert truth is not None
+    if color_by == "truth":
+        return table[truth]
+    if color_by == "error":
+        out = np.empty((len(predicted), 3), np.uint8)
+        out[:] = WRONG
+        out[predicted == truth] = CORRECT
+        return out
+    raise ValueError(f"color_by must be prediction, truth or error, got {color_by!r}")
+
+
+def write_ply(path: Path, xyz: npt.NDArray[np.float64], rgb: npt.NDArray[np.uint8], labels: npt.NDArray[np.int64]) -> None:
+    """A binary little-endian PLY: double x, y, z, uchar red, green, blue, int label."""
+    vertex = np.empty(
+        len(xyz),
+        dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("red", "u1"), ("green", "u1"), ("blue", "u1"), ("label", "<i4")],
+    )
+    vertex["x"], vertex["y"], vertex["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    vertex["red"], vertex["green"], vertex["blue"] = rgb[:, 0], rgb[:, 1], rgb[:, 2]
+    vertex["label"] = labels
+    header = (
+        "ply\nformat binary_little_endian 1.0\ncomment written by contextnet3d predict\n"
+        f"element vertex {len(xyz)}\nproperty double x\nproperty double y\nproperty double z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty int label\nend_header\n"
+    )
+
+    def write(temporary: Path) -> None:
+        with open(temporary, "wb") as f:
+            f.write(header.encode("ascii"))
+            vertex.tofile(f)
+
+    write_atomically(path, write)
+
+
+def write_labels(path: Path, labels: npt.NDArray[np.int64]) -> None:
+    def write(temporary: Path) -> None:
+        with open(temporary, "wb") as f:
+            np.save(f, np.asarray(labels, dtype=np.int64))
+
+    write_atomically(path, write)
+
+
+def summarize(
+    predicted: npt.NDArray[np.int64], truth: npt.NDArray[np.int64] | None, class_names: list[str]
+) -> dict[str, Any]:
+    """Per-class counts of the prediction and, with usable ground truth, its scores.
+
+    Args:
+        predicted: (N,) predicted classes.
+        truth: (N,) ground truth, or None.
+        class_names: the network's classes.
+    """
+    k = len(class_names)
+    counts = np.bincount(predicted, minlength=k)
+    out: dict[str, Any] = {
+        "points": int(len(predicted)),
+        "predicted_counts": {name: int(c) for name, c in zip(class_names, counts)},
+    }
+    if labels_in_space(truth, k):
+        assert truth is not None
+        metric = ConfusionMatrix(k)
+        metric.update(predicted, truth)
+        out["scores"] = {
+            "overall_accuracy": json_number(metric.overall_accuracy),
+            "miou": json_number(metric.miou),
+            "mean_class_accuracy": json_number(metric.mean_class_accuracy),
+            "per_class_iou": {name: json_number(v) for name, v in zip(class_names, metric.iou)},
+            "confusion": metric.matrix.tolist(),
+        }
+    elif truth is not None:
+        out["scores"] = None
+        out["scores_skipped"] = f"the input's labels are not in the network's {k} classes"
+    return out
+
+
+def write_summary(path: Path, summary: dict[str, Any]) -> None:
+    write_atomically(path, lambda p: p.write_text(json.dumps(summary, indent=2) + "\n"))
+
+
+def read_summary(path: Path) -> dict[str, Any] | None:
+    """A finished input's summary, or None (absent or unreadable: redo it)."""
+    try:
+        value = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
