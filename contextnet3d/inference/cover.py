@@ -134,7 +134,7 @@ def cover_scene(
     maxima: npt.ArrayLike,
     options: CoverOptions = CoverOptions(),
     *,
-    blocks: npt.ArrayLike | None = None,
+    core: npt.NDArray[np.bool_] | None = None,
 ) -> Cover:
     """The blocks and passes covering the points ``xy``.
 
@@ -144,8 +144,9 @@ def cover_scene(
         maxima: the whole scene's (x, y) maxima in the same frame: they fix the
             grid's extent, so a tile of the scene passes the scene's maxima.
         options: block size, stride, points per pass, seed.
-        blocks: optionally int64 (K, 2) grid positions: only these blocks are
-            covered (a tile runs the blocks that meet its core).
+        core: optionally bool (N,): only the blocks holding at least one of
+            these points are covered (a tile, whose other points are its halo,
+            runs the blocks of its core points).
 
     Raises:
         ValueError: ``xy`` not (N, 2), non-finite or negative.
@@ -183,9 +184,8 @@ def cover_scene(
         keys.append(gx * ny + gy)
     member = np.concatenate(members) if members else np.zeros(0, np.int64)
     key = np.concatenate(keys) if keys else np.zeros(0, np.int64)
-    if blocks is not None:
-        wanted = np.asarray(blocks, dtype=np.int64).reshape(-1, 2)
-        keep = np.isin(key, wanted[:, 0] * ny + wanted[:, 1])
+    if core is not None:
+        keep = np.isin(key, np.unique(key[np.asarray(core, dtype=bool)[member]]))
         member, key = member[keep], key[keep]
     # Block by block, members in scene order (a stable sort of point-major input).
     order = np.lexsort((member, key))

@@ -15,6 +15,7 @@ import numpy.typing as npt
 from contextnet3d.inference import outputs
 from contextnet3d.inference.predictor import Predictor
 from contextnet3d.inference.scene import PredictOptions, SceneArrays, predict_scene, scene_arrays
+from contextnet3d.inference.tiles import ArraySource, ChunkSource, predict_tiled, scene_bounds
 
 #: Suffixes of LAS input, whose labelled copy is written back in its own format.
 LAS_SUFFIXES = (".las", ".laz")
@@ -187,8 +188,6 @@ def label_one(
 ) -> dict[str, Any]:
     """Labels one input and writes its outputs (summary last)."""
     if tile_size is not None:
-        from contextnet3d.inference.tiles import label_file_tiled
-
         return label_file_tiled(predictor, path, stem, options, color_by=color_by, tile_size=tile_size, run=run)
     scene = read_input(path)
     truth = scene.arrays.labels
@@ -222,3 +221,67 @@ def write_las_copy(path: Path, stem: Path, labels: npt.NDArray[np.int64]) -> Non
 
     target = stem.with_name(stem.name + suffix)
     write_atomically(target, lambda p: write_las_with_labels(path, p, labels))
+
+
+def open_source(path: Path) -> ChunkSource:
+    """The input as a chunk source (read whole, served in chunks)."""
+    scene = read_input(path)
+    return ArraySource(scene.original_xyz(), scene.arrays.rgb, scene.arrays.labels, str(path))
+
+
+def label_file_tiled(
+    predictor: Predictor,
+    path: Path,
+    stem: Path,
+    options: PredictOptions,
+    *,
+    color_by: outputs.ColorBy,
+    tile_size: float,
+    run: dict[str, Any],
+    chunk_points: int = 1 << 20,
+) -> dict[str, Any]:
+    """:func:`label_one` tile by tile: memory bounded by a tile and a chunk; the
+    labels go straight into the memory-mapped ``labels.npy``."""
+    source = open_source(path)
+    if color_by != "prediction" and not source.has_labels:
+        raise ValueError(f"{path}: --color-by {color_by} needs ground-truth labels in the network's classes; it has none")
+    predictor.check_input(str(path), has_colour=source.has_colour)
+    bounds = scene_bounds(source, chunk_points)
+    count = bounds[2]
+    labels_path = stem.with_name(stem.name + ".labels.npy")
+    temporary = labels_path.with_name(f".{labels_path.name}.tmp-{os.getpid()}")
+    try:
+        labels = np.lib.format.open_memmap(temporary, mode="w+", dtype=np.int64, shape=(count,))
+        result = predict_tiled(
+            predictor, source, options, tile_size=tile_size, work_dir=stem.with_name(f".{stem.name}.tiles"),
+            labels_out=labels, chunk_points=chunk_points, bounds=bounds,
+        )  # fmt: skip
+        labels.flush()
+        summary = {
+            "input": str(path),
+            "run": run,
+            "tiles": result.tiles,
+            "blocks": result.blocks,
+            "passes": result.passes,
+            **outputs.summary_from_counts(
+                count, result.predicted_counts, result.confusion, predictor.class_names, has_truth=source.has_labels
+            ),
+        }
+        if color_by != "prediction" and summary.get("scores") is None:
+            raise ValueError(f"{path}: --color-by {color_by} needs every label in the network's classes")
+
+        def ply_chunks() -> Any:
+            start = 0
+            for chunk in source.chunks(chunk_points):
+                predicted = np.asarray(labels[start : start + len(chunk.xyz)])
+                start += len(chunk.xyz)
+                yield chunk.xyz, outputs.colours(predicted, chunk.labels, predictor.num_classes, color_by), predicted
+
+        outputs.write_ply_chunks(stem.with_name(stem.name + ".ply"), count, ply_chunks())
+        write_las_copy(path, stem, labels)
+        del labels
+        os.replace(temporary, labels_path)
+    finally:
+        temporary.unlink(missing_ok=True)
+    outputs.write_summary(stem.with_name(stem.name + ".summary.json"), summary)
+    return summary

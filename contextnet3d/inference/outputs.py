@@ -16,6 +16,7 @@ checkpoint and options) is complete, and a rerun skips it.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
 
@@ -80,25 +81,42 @@ def colours(
     raise ValueError(f"color_by must be prediction, truth or error, got {color_by!r}")
 
 
+_VERTEX = np.dtype(
+    [("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("red", "u1"), ("green", "u1"), ("blue", "u1"), ("label", "<i4")]
+)
+
+
 def write_ply(path: Path, xyz: npt.NDArray[np.float64], rgb: npt.NDArray[np.uint8], labels: npt.NDArray[np.int64]) -> None:
     """A binary little-endian PLY: double x, y, z, uchar red, green, blue, int label."""
-    vertex = np.empty(
-        len(xyz),
-        dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("red", "u1"), ("green", "u1"), ("blue", "u1"), ("label", "<i4")],
-    )
-    vertex["x"], vertex["y"], vertex["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-    vertex["red"], vertex["green"], vertex["blue"] = rgb[:, 0], rgb[:, 1], rgb[:, 2]
-    vertex["label"] = labels
+    write_ply_chunks(path, len(xyz), iter([(xyz, rgb, labels)]))
+
+
+def write_ply_chunks(
+    path: Path,
+    count: int,
+    chunks: Iterator[tuple[npt.NDArray[np.float64], npt.NDArray[np.uint8], npt.NDArray[np.int64]]],
+) -> None:
+    """:func:`write_ply` from consecutive ``(xyz, rgb, labels)`` chunks holding
+    ``count`` points in all (scans larger than memory)."""
     header = (
         "ply\nformat binary_little_endian 1.0\ncomment written by contextnet3d predict\n"
-        f"element vertex {len(xyz)}\nproperty double x\nproperty double y\nproperty double z\n"
+        f"element vertex {count}\nproperty double x\nproperty double y\nproperty double z\n"
         "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty int label\nend_header\n"
     )
 
     def write(temporary: Path) -> None:
+        written = 0
         with open(temporary, "wb") as f:
             f.write(header.encode("ascii"))
-            vertex.tofile(f)
+            for xyz, rgb, labels in chunks:
+                vertex = np.empty(len(xyz), dtype=_VERTEX)
+                vertex["x"], vertex["y"], vertex["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+                vertex["red"], vertex["green"], vertex["blue"] = rgb[:, 0], rgb[:, 1], rgb[:, 2]
+                vertex["label"] = labels
+                vertex.tofile(f)
+                written += len(vertex)
+        if written != count:
+            raise RuntimeError(f"{path}: {written} points written for a header of {count}; the input changed while labelled?")
 
     write_atomically(path, write)
 
@@ -122,25 +140,46 @@ def summarize(
         class_names: the network's classes.
     """
     k = len(class_names)
-    counts = np.bincount(predicted, minlength=k)
-    out: dict[str, Any] = {
-        "points": int(len(predicted)),
-        "predicted_counts": {name: int(c) for name, c in zip(class_names, counts)},
-    }
+    confusion = None
     if labels_in_space(truth, k):
-        assert truth is not None
-        metric = ConfusionMatrix(k)
-        metric.update(predicted, truth)
+        confusion = ConfusionMatrix(k)
+        confusion.update(predicted, truth)
+    counts = np.bincount(predicted, minlength=k)[:k]
+    return summary_from_counts(len(predicted), counts, confusion, class_names, has_truth=truth is not None)
+
+
+def summary_from_counts(
+    points: int,
+    predicted_counts: npt.NDArray[np.int64],
+    confusion: ConfusionMatrix | None,
+    class_names: list[str],
+    *,
+    has_truth: bool,
+) -> dict[str, Any]:
+    """:func:`summarize` from counts already pooled (a tiled run's).
+
+    Args:
+        points: points labelled.
+        predicted_counts: (classes,) points per predicted class.
+        confusion: counts against the ground truth of every point, or None.
+        class_names: the network's classes.
+        has_truth: the input carried labels (scored or not).
+    """
+    out: dict[str, Any] = {
+        "points": int(points),
+        "predicted_counts": {name: int(c) for name, c in zip(class_names, predicted_counts)},
+    }
+    if confusion is not None and int(confusion.matrix.sum()) == points:
         out["scores"] = {
-            "overall_accuracy": json_number(metric.overall_accuracy),
-            "miou": json_number(metric.miou),
-            "mean_class_accuracy": json_number(metric.mean_class_accuracy),
-            "per_class_iou": {name: json_number(v) for name, v in zip(class_names, metric.iou)},
-            "confusion": metric.matrix.tolist(),
+            "overall_accuracy": json_number(confusion.overall_accuracy),
+            "miou": json_number(confusion.miou),
+            "mean_class_accuracy": json_number(confusion.mean_class_accuracy),
+            "per_class_iou": {name: json_number(v) for name, v in zip(class_names, confusion.iou)},
+            "confusion": confusion.matrix.tolist(),
         }
-    elif truth is not None:
+    elif has_truth:
         out["scores"] = None
-        out["scores_skipped"] = f"the input's labels are not in the network's {k} classes"
+        out["scores_skipped"] = f"the input's labels are not all in the network's {len(class_names)} classes"
     return out
 
 

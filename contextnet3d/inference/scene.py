@@ -139,7 +139,7 @@ def accumulate_probabilities(
     *,
     feature_maxima: npt.NDArray[np.float64],
     grid_maxima: npt.NDArray[np.float64],
-    blocks: npt.NDArray[np.int64] | None = None,
+    core: npt.NDArray[np.bool_] | None = None,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], int, int]:
     """Sums of the softmax over the passes that saw each point, and their counts.
 
@@ -149,7 +149,7 @@ def accumulate_probabilities(
         options: covering and batching.
         feature_maxima: the whole scene's xyz maxima (the last three channels).
         grid_maxima: the whole scene's (x, y) maxima (the grid's extent).
-        blocks: only these grid positions (a tile's), or all.
+        core: only the blocks holding one of these points (a tile's core), or all.
 
     Returns:
         ``(sums float64 (N, classes), counts float64 (N,), blocks, passes)``;
@@ -158,7 +158,7 @@ def accumulate_probabilities(
     """
     from tqdm.auto import tqdm
 
-    cover = cover_scene(arrays.xy64, grid_maxima, options.cover(predictor.num_point), blocks=blocks)
+    cover = cover_scene(arrays.xy64, grid_maxima, options.cover(predictor.num_point), core=core)
     n_points, n_classes = len(arrays.xyz), predictor.num_classes
     sums = np.zeros((n_points, n_classes), dtype=np.float64)
     counts = np.zeros(n_points, dtype=np.float64)
