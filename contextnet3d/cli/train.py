@@ -54,6 +54,10 @@ def register(commands: Any) -> None:
     p.add_argument("--batch-size", type=int, default=None, help="default: the run's per-process batch")
     p.add_argument("--device", default="auto", help="auto, cpu, cuda, cuda:K")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bars")
+    p.add_argument("--whole-rooms", action="store_true",
+                   help="S3DIS: also label every original point of the test area's rooms (DATA/rooms, "
+                   "prepare s3dis --collect) and score those, beside the block protocol")  # fmt: skip
+    p.add_argument("--stride", type=float, default=0.5, help="--whole-rooms: metres between block origins")
     p.set_defaults(run=run_evaluate)
 
     p = commands.add_parser(
@@ -142,9 +146,26 @@ def run_evaluate(args: argparse.Namespace) -> int:
         )  # fmt: skip
         path = Path(state["path"])
         results = {"checkpoint": str(path), "step": state["step"], "task": config.task, **summary}
-        write_results(results_stem(path, "test"), results)
         values = task.table_values(metric)
-        print(format_table(config.model.name, values, list(values)))
+        table = format_table(config.model.name, values, list(values))
+        if args.whole_rooms:
+            from contextnet3d.train.evaluation import score_whole_rooms
+
+            rooms_dir = Path(config.data.rooms)
+            rooms_dir = rooms_dir if rooms_dir.is_absolute() else args.data / rooms_dir
+            whole, whole_metric = score_whole_rooms(
+                task, model, rooms_dir, config.data.test_area, device=device, batch_size=batch,
+                seed=config.run.seed, stride=args.stride, progress=_progress(args),
+            )  # fmt: skip
+            results = {**results, "whole_rooms": whole}
+            whole_values = task.table_values(whole_metric)
+            table = (
+                f"PointNet's protocol (sampled points of the blocks):\n{table}\n"
+                f"Every original point of {whole['rooms']} rooms ({whole['points']} points):\n"
+                + format_table(config.model.name, whole_values, list(whole_values))
+            )
+        write_results(results_stem(path, "test"), results)
+        print(table)
         return 0
 
     return _guard(work)

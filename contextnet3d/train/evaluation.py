@@ -69,3 +69,75 @@ def score(
 def results_stem(checkpoint_path: Path, split: str) -> Path:
     """Where ``evaluate`` writes its JSON and CSV: beside the checkpoint."""
     return checkpoint_path.with_name(f"{checkpoint_path.stem}.{split}")
+
+
+def score_whole_rooms(
+    task: Task,
+    model: nn.Module,
+    rooms_dir: Path,
+    area: int,
+    *,
+    device: torch.device,
+    batch_size: int,
+    seed: int,
+    stride: float = 0.5,
+    progress: bool = False,
+) -> tuple[dict[str, Any], Any]:
+    """An S3DIS network scored on every original point of an area's rooms.
+
+    Each collected room (``rooms_dir/Area_N/*.room``, ``contextnet3d prepare s3dis
+    --collect``) is labelled by :func:`contextnet3d.inference.predict_scene`
+    (overlapping blocks at ``stride``, probabilities averaged per point) and the
+    confusion is pooled over all their points: the number a user labelling whole
+    rooms gets, beside PointNet's protocol (the sampled points of the blocks).
+
+    Args:
+        task: the run's (semantic-segmentation) task.
+        model: the network.
+        rooms_dir: the data folder's collected rooms.
+        area: the area scored (the run's test area).
+        device: where the model runs.
+        batch_size: passes per forward call.
+        seed: seeds the blocks' shuffles.
+        stride: metres between block origins.
+        progress: a bar over the rooms.
+
+    Returns:
+        ``(summary, metric)`` as :func:`score`, the summary with ``rooms`` and ``points``.
+
+    Raises:
+        DataFormatError: no collected rooms of the area.
+    """
+    from tqdm.auto import tqdm
+
+    from contextnet3d import DataFormatError
+    from contextnet3d.inference import PredictOptions, Predictor, predict_scene
+    from contextnet3d.metrics import ConfusionMatrix
+    from contextnet3d.s3dis import read_room_file
+
+    if task.config.task != "semseg":
+        raise ValueError(f"--whole-rooms scores S3DIS semantic segmentation, not a {task.config.task!r} run")
+    rooms = sorted((Path(rooms_dir) / f"Area_{area}").glob("*.room"))
+    if not rooms:
+        raise DataFormatError(
+            f"{rooms_dir}: no collected rooms of Area_{area} (Area_{area}/<room>.room); run "
+            f"contextnet3d prepare s3dis RAW {rooms_dir} --collect"
+        )
+    d = task.config.data
+    predictor = Predictor.from_model(
+        model, channels=d.channels, num_point=d.num_points, class_names=task.class_names, device=device
+    )
+    options = PredictOptions(stride=stride, batch_size=batch_size, seed=seed, probabilities=False)
+    was_training = model.training
+    metric = ConfusionMatrix(len(task.class_names))
+    points = 0
+    try:
+        for path in tqdm(rooms, desc="whole rooms", unit="room", disable=not progress, leave=False):
+            room = read_room_file(path)
+            prediction = predict_scene(predictor, room, options)
+            metric.update(prediction.labels, room.label.astype("int64"))
+            points += len(room)
+    finally:
+        model.train(was_training)
+    summary = {**task.summarize(metric), "rooms": len(rooms), "points": points, "stride": stride}
+    return summary, metric
