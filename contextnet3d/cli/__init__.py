@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from contextnet3d.cli import prepare_modelnet40, prepare_s3dis, prepare_shapenet_part, train
-from contextnet3d.cli import predict
+from contextnet3d.cli import export, predict
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     prepare_shapenet_part.register(datasets)
     train.register(commands)
     predict.register(commands)
+    export.register(commands)
     return parser
 
 
