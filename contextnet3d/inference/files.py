@@ -239,10 +239,18 @@ def label_file_tiled(
     tile_size: float,
     run: dict[str, Any],
     chunk_points: int = 1 << 20,
+    source: ChunkSource | None = None,
+    las_copy: bool = True,
 ) -> dict[str, Any]:
     """:func:`label_one` tile by tile: memory bounded by a tile and a chunk; the
-    labels go straight into the memory-mapped ``labels.npy``."""
-    source = open_source(path)
+    labels go straight into the memory-mapped ``labels.npy``.
+
+    Args:
+        source: the input's chunks when the caller streams it itself (default:
+            :func:`open_source`).
+        las_copy: write the labelled copy of LAS/LAZ input.
+    """
+    source = source if source is not None else open_source(path)
     if color_by != "prediction" and not source.has_labels:
         raise ValueError(f"{path}: --color-by {color_by} needs ground-truth labels in the network's classes; it has none")
     predictor.check_input(str(path), has_colour=source.has_colour)
@@ -278,7 +286,8 @@ def label_file_tiled(
                 yield chunk.xyz, outputs.colours(predicted, chunk.labels, predictor.num_classes, color_by), predicted
 
         outputs.write_ply_chunks(stem.with_name(stem.name + ".ply"), count, ply_chunks())
-        write_las_copy(path, stem, labels)
+        if las_copy:
+            write_las_copy(path, stem, labels)
         del labels
         os.replace(temporary, labels_path)
     finally:

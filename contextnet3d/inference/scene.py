@@ -160,8 +160,10 @@ def accumulate_probabilities(
 
     cover = cover_scene(arrays.xy64, grid_maxima, options.cover(predictor.num_point), core=core)
     n_points, n_classes = len(arrays.xyz), predictor.num_classes
-    sums = np.zeros((n_points, n_classes), dtype=np.float64)
-    counts = np.zeros(n_points, dtype=np.float64)
+    # Summed by torch's index_add_, which adds the rows in index order, one
+    # after the other (as np.add.at does, several times faster).
+    sums_t = torch.zeros((n_points, n_classes), dtype=torch.float64)
+    counts_t = torch.zeros(n_points, dtype=torch.float64)
     origins = cover.origins[cover.pass_block]
     batch = options.batch_size
     starts = range(0, cover.num_passes, batch)
@@ -180,9 +182,11 @@ def accumulate_probabilities(
         order = order[: stop - start]
         index = np.take_along_axis(cover.pass_points[start:stop], order, axis=1).reshape(-1)
         weight = np.take_along_axis(cover.pass_weights[start:stop], order, axis=1).reshape(-1).astype(np.float64)
-        np.add.at(sums, index, probabilities.reshape(-1, n_classes).astype(np.float64) * weight[:, None])
-        np.add.at(counts, index, weight)
-    return sums, counts, len(cover), cover.num_passes
+        index_t, weight_t = torch.from_numpy(index), torch.from_numpy(weight)
+        values = torch.from_numpy(probabilities.reshape(-1, n_classes)).double() * weight_t[:, None]
+        sums_t.index_add_(0, index_t, values)
+        counts_t.index_add_(0, index_t, weight_t)
+    return sums_t.numpy(), counts_t.numpy(), len(cover), cover.num_passes
 
 
 def predict_scene(predictor: Predictor, scene: Any, options: PredictOptions | None = None) -> ScenePrediction:
