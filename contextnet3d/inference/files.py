@@ -4,7 +4,7 @@ outputs written into one run folder that can be resumed (``contextnet3d predict`
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -15,7 +15,7 @@ import numpy.typing as npt
 from contextnet3d.inference import outputs
 from contextnet3d.inference.predictor import Predictor
 from contextnet3d.inference.scene import PredictOptions, SceneArrays, predict_scene, scene_arrays
-from contextnet3d.inference.tiles import ArraySource, ChunkSource, predict_tiled, scene_bounds
+from contextnet3d.inference.tiles import ArraySource, Chunk, ChunkSource, predict_tiled, scene_bounds
 
 #: Suffixes of LAS input, whose labelled copy is written back in its own format.
 LAS_SUFFIXES = (".las", ".laz")
@@ -223,8 +223,44 @@ def write_las_copy(path: Path, stem: Path, labels: npt.NDArray[np.int64]) -> Non
     write_atomically(target, lambda p: write_las_with_labels(path, p, labels))
 
 
+class SceneReaderSource:
+    """A scan streamed by ``contextnet3d.scenes.SceneReader``: each chunk holds
+    float64 ``xyz`` in the scan's own coordinates, ``rgb`` and ``labels`` or None
+    (attributes or mapping keys)."""
+
+    def __init__(self, path: Path, reader_class: Any) -> None:
+        self.path, self.name, self._reader_class = path, str(path), reader_class
+        first = next(iter(self._raw_chunks(1)), None)
+        self.has_colour = first is not None and first.rgb is not None
+        self.has_labels = first is not None and first.labels is not None
+
+    @staticmethod
+    def _field(chunk: Any, name: str) -> Any:
+        return chunk[name] if isinstance(chunk, dict) else getattr(chunk, name, None)
+
+    def _raw_chunks(self, max_points: int) -> Iterator[Chunk]:
+        for chunk in self._reader_class(self.path).chunks(max_points):
+            rgb, labels = self._field(chunk, "rgb"), self._field(chunk, "labels")
+            yield Chunk(
+                np.asarray(self._field(chunk, "xyz"), np.float64),
+                None if rgb is None else np.asarray(rgb, np.uint8),
+                None if labels is None else np.asarray(labels).astype(np.int64),
+            )
+
+    def chunks(self, max_points: int) -> Iterator[Chunk]:
+        return self._raw_chunks(max_points)
+
+
 def open_source(path: Path) -> ChunkSource:
-    """The input as a chunk source (read whole, served in chunks)."""
+    """The input as a chunk source: streamed by ``contextnet3d.scenes.SceneReader``
+    where that module exists (S3DIS rooms and ``.npy`` aside), else read whole and
+    served in chunks."""
+    try:
+        from contextnet3d.scenes import SceneReader  # type: ignore[import-not-found, unused-ignore]
+    except ImportError:
+        SceneReader = None
+    if SceneReader is not None and path.is_file() and path.suffix.lower() not in (".npy", ".room"):
+        return SceneReaderSource(path, SceneReader)
     scene = read_input(path)
     return ArraySource(scene.original_xyz(), scene.arrays.rgb, scene.arrays.labels, str(path))
 
