@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import contextnet3d
 from contextnet3d.cli import prepare_modelnet40, prepare_s3dis, prepare_shapenet_part, train
+from contextnet3d.cli import export, predict
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     prepare_modelnet40.register(datasets)
     prepare_shapenet_part.register(datasets)
     train.register(commands)
+    predict.register(commands)
+    export.register(commands)
     return parser
 
 
