@@ -2,8 +2,14 @@
 
 `numpy_kd_order` is the fastest plain-numpy ordering we could write: level by
 level, every node of every cloud of the batch at once, one argpartition per
-level on integer keys that pack (coordinate, original index), so ties obey
-the same rule as the native kernel and the result is identical to it.
+level on integer keys that pack (coordinate, original index). It is a cost
+baseline, not a reference: the project's rule (reference-semantics.md, "k-d
+ordering") breaks a tie on the split axis by the other two coordinates, in
+axis order, before the index, which 64-bit keys cannot pack; this baseline
+breaks ties by the index alone (the rule's earlier version). Its order
+equals the native kernel's only where no two points of a node tie on its
+split axis, as in the uniform random float32 clouds benchmarks/native_kernels.py
+times (and checks equal); on millimetre-rounded data they differ.
 """
 
 from __future__ import annotations
@@ -19,7 +25,8 @@ def _sortable_bits(values: np.ndarray) -> np.ndarray:
 
 
 def numpy_kd_order(points: np.ndarray) -> np.ndarray:
-    """(B, N, 3) float32 -> (B, N) int64 k-d order, N a power of two."""
+    """(B, N, 3) float32 -> (B, N) int64 k-d order, N a power of two; ties on
+    the split axis by the original index (see the module's docstring)."""
     batch, n, _ = points.shape
     order = np.broadcast_to(np.arange(n, dtype=np.int64), (batch, n)).copy()
     size = n

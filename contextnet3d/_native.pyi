@@ -11,6 +11,7 @@ __all__ = [
     "LockedOutput",
     "check_block_arguments",
     "check_disk",
+    "check_memory",
     "check_paths",
     "check_threads",
     "RandomBlockSampler",
@@ -191,6 +192,15 @@ def check_disk(
     rooms: list[tuple[str, str, str, bool]], out: str, *, split: tuple[float, float, int, int] | None = None
 ) -> None:
     """Refuses a run whose estimated output exceeds OUT's free disk."""
+
+def check_memory(
+    rooms: list[tuple[str, str, str, bool]],
+    *,
+    split: tuple[float, float, int, int] | None = None,
+    rooms_in_flight: int = 1,
+    flags: bool = False,
+) -> None:
+    """Refuses a run whose largest rooms in flight need more memory than is available."""
 
 def collect_room(
     room: tuple[str, str, str, bool], out: LockedOutput, *, on_bad_line: str = "error"

@@ -9,7 +9,7 @@ import re
 import sys
 from typing import Any
 
-from contextnet3d import DataFormatError, _native, set_num_threads
+from contextnet3d import DataFormatError, _native, num_threads, set_num_threads
 
 EXIT_DATA, EXIT_USAGE, EXIT_IO = 1, 2, 3
 #: Report entries printed at the end of a run (all are in OUT/report.tsv).
@@ -71,12 +71,22 @@ def run(args: argparse.Namespace) -> int:
         # call the core), before anything is read or made.
         if args.threads is not None:
             set_num_threads(_native.check_threads(args.threads, flags=True))
+        else:  # CONTEXTNET3D_NUM_THREADS, checked now rather than by the first room
+            num_threads()
         if not args.collect:
             _native.check_block_arguments(
                 block_size=args.block_size, stride=args.stride, num_point=args.num_point,
                 min_points=args.min_points, seed=args.seed, sampling=args.sampling,
                 features=args.features, flags=True,
             )  # fmt: skip
+        # RAW and OUT, the disk and the memory, checked as (and in the words
+        # of) contextnet3d-blocks; prepare() and collect() check them again,
+        # naming keywords.
+        _native.check_paths(args.raw, args.out)
+        sources = _native.find_rooms(args.raw, areas=list(args.areas or []))
+        split = None if args.collect else (args.block_size, args.stride, args.num_point, args.min_points)
+        _native.check_disk(sources, args.out, split=split)
+        _native.check_memory(sources, split=split, flags=True)
         if args.collect:
             result = collect(args.raw, args.out, areas=args.areas, on_bad_line=args.on_bad_line,
                              progress=not args.quiet, raise_on_failure=False,
@@ -92,7 +102,8 @@ def run(args: argparse.Namespace) -> int:
         print(("collect: " if args.collect else "split: ") + result.summary())
         report = result.report
         for entry in report[:SHOWN]:
-            print(f"  {entry.file}:{entry.line}: {entry.action}: {entry.text} ({entry.detail})")
+            at = f":{entry.line}" if entry.line > 0 else ""  # line 0: an entry about a whole file
+            print(f"  {entry.file}{at}: {entry.action}: {entry.text} ({entry.detail})")
         if len(report) > SHOWN:
             print(f"  ... and {len(report) - SHOWN} more")
         if result.failures:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
+from functools import partial
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -85,6 +86,30 @@ class Preparation:
         return text
 
 
+class OutputNotWrittenError(OSError):
+    """The report or manifest of a run could not be written (a read-only or
+    full output folder). The message lists the rooms that failed, so that
+    they are not hidden behind it; the files already in the folder are as
+    they were (every one is written atomically).
+
+    Attributes:
+        preparation: what the run did (rooms prepared, failures).
+        errors: the errors of the files that could not be written.
+    """
+
+    def __init__(self, preparation: Preparation, errors: list[OSError]) -> None:
+        lines = [f"could not write {len(errors)} of the run's files in {preparation.out}:"]
+        lines += [f"  {error}" for error in errors]
+        lines.append(f"{len(preparation.rooms)} rooms are done (their files are kept)")
+        if preparation.failures:
+            lines.append(f"{len(preparation.failures)} rooms failed:")
+            lines += [f"  {room}: {error}" for room, error in preparation.failures]
+        lines.append("make the folder writable (or free space) and rerun the same command; finished rooms are kept")
+        super().__init__("\n".join(lines))
+        self.preparation = preparation
+        self.errors = errors
+
+
 def _write_report(out: Path, rooms: list[dict[str, Any]]) -> None:
     rows = [(room["area"], room["name"], *entry) for room in rooms for entry in room["report"]]
     frame = pl.DataFrame(rows, schema=REPORT_SCHEMA, orient="row")
@@ -122,13 +147,15 @@ def _run(
     finish: Callable[[Preparation], None] | None = None,
 ) -> Preparation:
     """The loop over rooms both jobs share: RAW and OUT checked, the rooms
-    found, the estimated output checked against the free disk, then OUT
+    found, the estimated output checked against the free disk and the
+    largest room against the available memory, then OUT
     locked for the whole run (another run into it, from Python or the CLI,
     fails naming this one) while every room and the report are written."""
     out_path = Path(out)
     _native.check_paths(os.fspath(raw), os.fspath(out_path))
     sources = _native.find_rooms(os.fspath(raw), areas=list(areas or []))
     _native.check_disk(sources, os.fspath(out_path), split=split)
+    _native.check_memory(sources, split=split)  # the loop below holds one room at a time
     result = Preparation(out=out_path, kind=kind)
     with _native.LockedOutput(os.fspath(out_path), wait=wait_for_lock) as lock:
         bar = tqdm(sources, unit="room", desc=kind, disable=not progress)
@@ -142,9 +169,19 @@ def _run(
             if done["outcome"] == "redone":
                 bar.write(f"{done['area']}/{done['name']}: redone ({done['reason']})")
             result.rooms.append(done)
-        _write_report(out_path, result.rooms)
+        # Each file is tried even when another fails, and a failure to write
+        # them keeps the rooms' failures in its message.
+        writes: list[Callable[[], None]] = [partial(_write_report, out_path, result.rooms)]
         if finish is not None:
-            finish(result)
+            writes.append(partial(finish, result))
+        unwritten = []
+        for write in writes:
+            try:
+                write()
+            except OSError as error:
+                unwritten.append(error)
+        if unwritten:
+            raise OutputNotWrittenError(result, unwritten)
     return result
 
 
@@ -192,7 +229,10 @@ def prepare(
     ``contextnet3d-blocks`` CLI takes the same lock). Another run there makes
     this one fail at once naming it, or wait with ``wait_for_lock=True``.
     Arguments, RAW and OUT are checked before any work, and a run whose
-    estimated output exceeds the free disk is refused.
+    estimated output exceeds the free disk, or whose largest room would
+    need more memory than is available, is refused. A report or manifest
+    that cannot be written is an :class:`OutputNotWrittenError` listing the
+    rooms that failed.
 
     A room that fails does not stop the others; with ``raise_on_failure`` the
     failures are raised together at the end (after the manifest of the rooms

@@ -29,8 +29,9 @@ def reference_xy64(room_dir: Path) -> np.ndarray:
 def pointnet_member_sets(xy: np.ndarray, block_size: float, stride: float) -> list[tuple[float, float, np.ndarray]]:
     """(x0, y0, members) of every non-empty block, x outer, y inner, in float64."""
     limit = xy.max(axis=0)
-    nx = max(1, int(np.ceil((limit[0] - block_size) / stride)) + 1)
-    ny = max(1, int(np.ceil((limit[1] - block_size) / stride)) + 1)
+    # The reference's count, as written (every real room is wider than a block).
+    nx = int(np.ceil((limit[0] - block_size) / stride)) + 1
+    ny = int(np.ceil((limit[1] - block_size) / stride)) + 1
     out = []
     for i in range(nx):
         x0 = i * stride

@@ -237,3 +237,97 @@ fn bad_arguments_are_refused_before_any_work_with_what_is_allowed() {
     assert!(!out.exists(), "nothing is made when an argument is wrong");
     fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn stats_lists_every_damaged_shard_counts_the_others_and_exits_1() {
+    let dir = scratch("stats-damaged");
+    let raw = dir.join("raw");
+    for k in 1..=3 {
+        room(&raw, 1, &format!("office_{k}"), "wall_1.txt", 2000);
+    }
+    room(&raw, 2, "office_1", "wall_1.txt", 2000);
+    let out = dir.join("out");
+    assert!(run(&["split", raw.to_str().unwrap(), out.to_str().unwrap(), "--num-point", "256", "--quiet"]).status.success());
+    let whole = run(&["stats", out.to_str().unwrap()]);
+    assert!(whole.status.success(), "{}", text(&whole.stderr));
+    // Two shards damaged in two ways: a header field, and one payload byte
+    // (found by its checksum).
+    let header = out.join("Area_1/office_1.blocks");
+    let mut bytes = fs::read(&header).unwrap();
+    bytes[72..80].fill(0xFF);
+    fs::write(&header, &bytes).unwrap();
+    let payload = out.join("Area_1/office_3.blocks");
+    let mut bytes = fs::read(&payload).unwrap();
+    let at = bytes.len() - 100;
+    bytes[at] ^= 0x01;
+    fs::write(&payload, &bytes).unwrap();
+    let stats = run(&["stats", out.to_str().unwrap()]);
+    let (stdout, stderr) = (text(&stats.stdout), text(&stats.stderr));
+    assert_eq!(stats.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("2 shards could not be read and are not counted above:"), "{stderr}");
+    for (name, path) in [("Area_1/office_1", &header), ("Area_1/office_3", &payload)] {
+        let line = stderr.lines().find(|l| l.starts_with(&format!("  {name}: "))).unwrap_or_else(|| panic!("{name} not listed: {stderr}"));
+        assert!(line.contains(&path.display().to_string()) && line.contains("delete it and make it again"), "{line}");
+    }
+    assert!(stderr.contains("checksum"), "{stderr}");
+    // The good shards are still counted: one room in Area_1, one in Area_2,
+    // with the rows the undamaged run printed for Area_2.
+    let row = |listing: &str, area: &str| listing.lines().find(|l| l.starts_with(area)).map(str::to_string);
+    let area_1: Vec<String> = row(&stdout, "Area_1 ").unwrap().split_whitespace().map(str::to_string).collect();
+    assert_eq!(area_1[1], "1", "{stdout}");
+    assert_eq!(row(&stdout, "Area_2 "), row(&text(&whole.stdout), "Area_2 "), "{stdout}");
+    fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_report_that_cannot_be_written_is_said_after_the_failed_rooms_and_keeps_the_shards() {
+    let dir = scratch("report-blocked");
+    let raw = dir.join("raw");
+    room(&raw, 1, "office_1", "wall_1.txt", 2000);
+    let bad = raw.join("Area_1/office_2/Annotations");
+    fs::create_dir_all(&bad).unwrap();
+    fs::write(bad.join("door_1.txt"), "1 2 3 4 5 6\n1 2 3 4 5\n").unwrap();
+    let out = dir.join("out");
+    // A folder where the report goes: its temporary cannot be renamed onto it.
+    fs::create_dir_all(out.join("report.tsv")).unwrap();
+    fs::write(out.join("report.tsv/kept.txt"), "mine").unwrap();
+    let split = run(&["split", raw.to_str().unwrap(), out.to_str().unwrap(), "--num-point", "256", "--quiet"]);
+    let stderr = text(&split.stderr);
+    assert_eq!(split.status.code(), Some(3), "{stderr}");
+    let failed = stderr.find("  Area_1/office_2: ").unwrap_or_else(|| panic!("the failed room is not listed: {stderr}"));
+    assert!(stderr.contains("door_1.txt, line 2"), "{stderr}");
+    let unwritten = stderr.find("report.tsv").unwrap();
+    assert!(failed < stderr.rfind("error: ").unwrap() && unwritten > 0, "{stderr}");
+    assert!(stderr.contains("rerun the same command"), "{stderr}");
+    assert!(text(&split.stdout).contains("split: 1 rooms (1 written"), "{}", text(&split.stdout));
+    assert!(out.join("Area_1/office_1.blocks").is_file() && out.join("manifest.parquet").is_file());
+    assert_eq!(fs::read_to_string(out.join("report.tsv/kept.txt")).unwrap(), "mine");
+    let leftovers: Vec<_> = fs::read_dir(&out).unwrap().flatten().filter(|e| e.file_name().to_string_lossy().contains(".tmp-")).collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_thread_count_over_the_bound_is_refused_naming_threads_or_the_variable() {
+    let dir = scratch("threads");
+    let raw = dir.join("raw");
+    room(&raw, 1, "office_1", "wall_1.txt", 200);
+    let out = dir.join("out");
+    for asked in ["100000", "1180591620717411303424"] {
+        let refused = run(&["--threads", asked, "split", raw.to_str().unwrap(), out.to_str().unwrap(), "--quiet"]);
+        let stderr = text(&refused.stderr);
+        assert_eq!(refused.status.code(), Some(2), "{stderr}");
+        assert!(stderr.starts_with("error: --threads asks for ") && stderr.contains("use at most"), "{stderr}");
+    }
+    let from_env = binary()
+        .env("CONTEXTNET3D_NUM_THREADS", "100000")
+        .args(["split", raw.to_str().unwrap(), out.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    let stderr = text(&from_env.stderr);
+    assert_eq!(from_env.status.code(), Some(2), "{stderr}");
+    assert!(stderr.starts_with("error: CONTEXTNET3D_NUM_THREADS=\"100000\" asks for 100000 worker threads"), "{stderr}");
+    assert!(!stderr.contains("failed"), "refused up front, not by each room: {stderr}");
+    assert!(!out.exists(), "nothing is made when the thread count is wrong");
+    fs::remove_dir_all(dir).unwrap();
+}

@@ -18,11 +18,13 @@ pub enum Error {
         source: std::io::Error,
     },
 
-    /// A data file has content we cannot read; `line` is 1-based.
-    #[error("{}, line {line}: {message}", path.display())]
+    /// A data file has content we cannot read: at a line (1-based) of a
+    /// text file, or in the file as a whole (`line` None: a damaged binary
+    /// file, an empty or misnamed one), whose message then names no line.
+    #[error("{}{}: {message}", path.display(), at_line(*line))]
     Format {
         path: PathBuf,
-        line: u64,
+        line: Option<u64>,
         message: String,
     },
 
@@ -73,6 +75,16 @@ impl Error {
         Error::InvalidInput(message.into())
     }
 
+    /// A fault at `line` (1-based) of the text file `path`.
+    pub fn at_line(path: impl Into<PathBuf>, line: u64, message: impl Into<String>) -> Self {
+        Error::Format { path: path.into(), line: Some(line), message: message.into() }
+    }
+
+    /// A fault of the file `path` as a whole, not of one of its lines.
+    pub fn in_file(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        Error::Format { path: path.into(), line: None, message: message.into() }
+    }
+
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
@@ -81,4 +93,22 @@ impl Error {
     }
 }
 
+/// ", line N" for a fault at a line, nothing for a file-level one.
+fn at_line(line: Option<u64>) -> String {
+    line.map_or_else(String::new, |line| format!(", line {line}"))
+}
+
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_file_level_format_error_names_no_line_and_a_line_error_its_line() {
+        let file = Error::in_file("Area_1/office_1.blocks", "damaged").to_string();
+        assert_eq!(file, "Area_1/office_1.blocks: damaged");
+        let line = Error::at_line("Annotations/wall_1.txt", 7, "5 fields").to_string();
+        assert_eq!(line, "Annotations/wall_1.txt, line 7: 5 fields");
+    }
+}

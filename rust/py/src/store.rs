@@ -81,6 +81,31 @@ fn read_checked(path: &std::path::Path, kind: &str) -> contextnet3d_core::Result
 
 type SourceTuple = (String, String, PathBuf, bool);
 
+/// The rooms of a run as the core takes them.
+fn room_sources(rooms: Vec<SourceTuple>) -> Vec<RoomSource> {
+    rooms.into_iter().map(|(area, name, path, cached)| RoomSource { area, name, path, cached }).collect()
+}
+
+/// The block options behind `split` = (block_size, stride, num_point,
+/// min_points), what the estimates read; None for a collect.
+fn split_options(split: Option<(f64, f64, usize, usize)>) -> PyResult<Option<contextnet3d_core::s3dis::BlockOptions>> {
+    split
+        .map(|(block_size, stride, num_point, min_points)| {
+            let options = contextnet3d_core::s3dis::BlockOptions {
+                block_size,
+                stride,
+                num_point,
+                min_points,
+                sampling: Sampling::NoReplacement,
+                features: Features::PointNet,
+                seed: 0,
+            };
+            options.validate().map(|()| options)
+        })
+        .transpose()
+        .map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
 // A panic in any of these is a RuntimeError naming the function (errors::guard).
 guarded! {
 /// The checked header of a prepared file: `{"arrays": [(name, numpy dtype,
@@ -146,24 +171,27 @@ fn check_paths(py: Python<'_>, raw: PathBuf, out: PathBuf) -> PyResult<()> {
 #[pyfunction]
 #[pyo3(signature = (rooms, out, *, split = None))]
 fn check_disk(py: Python<'_>, rooms: Vec<SourceTuple>, out: PathBuf, split: Option<(f64, f64, usize, usize)>) -> PyResult<()> {
-    let rooms: Vec<RoomSource> =
-        rooms.into_iter().map(|(area, name, path, cached)| RoomSource { area, name, path, cached }).collect();
-    let options = split
-        .map(|(block_size, stride, num_point, min_points)| {
-            let options = contextnet3d_core::s3dis::BlockOptions {
-                block_size,
-                stride,
-                num_point,
-                min_points,
-                sampling: Sampling::NoReplacement,
-                features: Features::PointNet,
-                seed: 0,
-            };
-            options.validate().map(|()| options)
-        })
-        .transpose()
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let rooms = room_sources(rooms);
+    let options = split_options(split)?;
     py.detach(|| run_arguments::check_disk(&rooms, &out, options.as_ref())).into_py_result()
+}
+
+/// Refuses a run whose `rooms_in_flight` largest rooms need more memory
+/// than is available (a `ValueError` saying what to change: with `flags`
+/// in `--num-point` words, else `num_point`); `split` as for check_disk.
+#[pyfunction]
+#[pyo3(signature = (rooms, *, split = None, rooms_in_flight = 1, flags = false))]
+fn check_memory(
+    py: Python<'_>,
+    rooms: Vec<SourceTuple>,
+    split: Option<(f64, f64, usize, usize)>,
+    rooms_in_flight: usize,
+    flags: bool,
+) -> PyResult<()> {
+    let rooms = room_sources(rooms);
+    let options = split_options(split)?;
+    let naming = if flags { Naming::Flags } else { Naming::Keywords };
+    py.detach(|| run_arguments::check_memory(naming, &rooms, options.as_ref(), rooms_in_flight)).into_py_result()
 }
 }
 
@@ -174,5 +202,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_block_arguments, m)?)?;
     m.add_function(wrap_pyfunction!(check_threads, m)?)?;
     m.add_function(wrap_pyfunction!(check_paths, m)?)?;
-    m.add_function(wrap_pyfunction!(check_disk, m)?)
+    m.add_function(wrap_pyfunction!(check_disk, m)?)?;
+    m.add_function(wrap_pyfunction!(check_memory, m)?)
 }

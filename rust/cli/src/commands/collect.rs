@@ -26,5 +26,5 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
     let (rooms, out) = args.rooms.start(&args.raw, &args.out, None)?;
     let policy = args.rooms.policy();
     let (done, failed) = for_each_room(&rooms, quiet, |source| prepare::collect_room(source, &out, policy));
-    finish(out.dir(), &done, &failed, "collect", start.elapsed().as_secs_f64())
+    finish(out.dir(), &done, &failed, "collect", start.elapsed().as_secs_f64(), Ok(()))
 }

@@ -66,12 +66,15 @@ struct RoomSelection {
 impl RoomSelection {
     /// What every run does before its first room, in this order so that
     /// nothing is made when anything is wrong: RAW and OUT checked, the
-    /// rooms found, the estimated output checked against the free disk
-    /// (`options` None for collect), and OUT created and locked.
+    /// rooms found, the estimated output checked against the free disk and
+    /// the rooms in flight against the available memory (`options` None for
+    /// collect), and OUT created and locked.
     fn start(&self, input: &Path, out: &Path, options: Option<&BlockOptions>) -> Result<(Vec<RoomSource>, LockedOutput)> {
         run_arguments::check_paths(input, out)?;
         let rooms = prepare::find_rooms(input, &self.areas)?;
         run_arguments::check_disk(&rooms, out, options)?;
+        // The loop below holds one room at a time (parallel inside it).
+        run_arguments::check_memory(Naming::Flags, &rooms, options, 1)?;
         let lock = LockedOutput::acquire(out, self.wait_for_lock, &mut |holder| {
             eprintln!("waiting for the run that is writing to {} ({holder})", out.display());
         })?;
@@ -93,8 +96,9 @@ impl From<OnBadLine> for BadLinePolicy {
 }
 
 pub fn run(cli: Cli) -> Result<ExitCode> {
-    if let Some(threads) = cli.threads {
-        parallel::set_num_threads(run_arguments::threads(Naming::Flags, threads)?)?;
+    match cli.threads {
+        Some(threads) => parallel::set_num_threads(run_arguments::threads(Naming::Flags, threads)?)?,
+        None => run_arguments::threads_from_environment()?,
     }
     match cli.command {
         Command::Collect(args) => collect::run(args, cli.quiet),
@@ -137,9 +141,30 @@ fn for_each_room(
 const SHOWN: usize = 5;
 
 /// The end of a run: report file, summary, failures and the exit code.
-fn finish(out: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str, seconds: f64) -> Result<ExitCode> {
+/// `written` is the outcome of writing what came before the report (the
+/// manifest of a split). A report or manifest that cannot be written (a
+/// read-only or full OUT) is an error printed after the summary and the
+/// rooms that failed, so that those are never hidden behind it; the files
+/// already under their final names stay as they were (written atomically).
+fn finish(out: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str, seconds: f64, written: Result<()>) -> Result<ExitCode> {
     let report_path = out.join(prepare::REPORT);
-    prepare::write_report(&report_path, done)?;
+    let mut not_written: Vec<Error> = written.err().into_iter().collect();
+    not_written.extend(prepare::write_report(&report_path, done).err());
+    let code = report_and_failures(&report_path, done, failed, what, seconds);
+    if not_written.is_empty() {
+        return Ok(code);
+    }
+    for error in &not_written {
+        eprintln!("error: {error}");
+    }
+    eprintln!("the rooms listed above are done in {} but it lacks the files named here; make the folder writable and rerun the same command (finished rooms are kept)", out.display());
+    let worst = not_written.iter().chain(failed.iter().map(|(_, e)| e)).map(exit::code).max().unwrap_or(exit::IO);
+    Ok(ExitCode::from(worst))
+}
+
+/// Prints the summary, the report's first entries and the failed rooms;
+/// the exit code they make.
+fn report_and_failures(report_path: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str, seconds: f64) -> ExitCode {
     let Summary { rooms, written, skipped, redone, points, blocks, repaired_lines, skipped_lines } = prepare::summarize(done);
     let blocks_text = if what == "split" { format!(", {blocks} blocks") } else { String::new() };
     println!(
@@ -150,24 +175,26 @@ fn finish(out: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str,
         println!("{repaired_lines} lines repaired, {skipped_lines} skipped; every one is listed in {}", report_path.display());
         for entry in done.iter().flat_map(|room| &room.report).take(SHOWN) {
             let verb = if entry.action == Action::Repaired { "repaired" } else { "skipped" };
-            println!("  {}:{}: {verb}: {} ({})", entry.file.display(), entry.line, entry.text, entry.detail);
+            // Line 0 is an entry about a whole file (one passed over): no line to name.
+            let at = if entry.line > 0 { format!(":{}", entry.line) } else { String::new() };
+            println!("  {}{at}: {verb}: {} ({})", entry.file.display(), entry.text, entry.detail);
         }
         if repaired_lines + skipped_lines > SHOWN {
             println!("  ... and {} more", repaired_lines + skipped_lines - SHOWN);
         }
     }
     if failed.is_empty() {
-        return Ok(ExitCode::SUCCESS);
+        return ExitCode::SUCCESS;
     }
     eprintln!("{} rooms failed:", failed.len());
     for (room, error) in failed {
         eprintln!("  {room}: {error}");
     }
     let code = failed.iter().map(|(_, e)| exit::code(e)).max().unwrap_or(exit::DATA);
-    // The hint is for bad lines only, not for a damaged prepared file (line 0).
-    let bad_lines = failed.iter().any(|(_, e)| matches!(e, Error::Format { line, .. } if *line > 0));
+    // The hint is for bad lines only, not for a damaged prepared file (no line).
+    let bad_lines = failed.iter().any(|(_, e)| matches!(e, Error::Format { line: Some(_), .. }));
     if code == exit::DATA && bad_lines {
         eprintln!("rerun with --on-bad-line skip to drop lines that cannot be repaired (finished rooms are kept)");
     }
-    Ok(ExitCode::from(code))
+    ExitCode::from(code)
 }

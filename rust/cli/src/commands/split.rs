@@ -84,6 +84,6 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
     let (rooms, out) = args.rooms.start(&args.input, &args.out, Some(&options))?;
     let policy = args.rooms.policy();
     let (done, failed) = for_each_room(&rooms, quiet, |source| prepare::split_room(source, &out, &options, policy));
-    manifest::write_manifest(&out.dir().join(prepare::MANIFEST), &prepare::manifest(&done))?;
-    finish(out.dir(), &done, &failed, "split", start.elapsed().as_secs_f64())
+    let written = manifest::write_manifest(&out.dir().join(prepare::MANIFEST), &prepare::manifest(&done));
+    finish(out.dir(), &done, &failed, "split", start.elapsed().as_secs_f64(), written)
 }

@@ -1,5 +1,7 @@
 //! `stats PATH`: rooms, points, blocks and points per class, per area, of a
-//! raw tree, a collect output or a split output.
+//! raw tree, a collect output or a split output. A shard or room that cannot
+//! be read is listed on stderr after the totals of the others (exit 1 for
+//! damaged data, 3 for a file that cannot be opened).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -9,6 +11,7 @@ use contextnet3d_core::s3dis::{prepare, CLASSES};
 use contextnet3d_core::Result;
 
 use super::OnBadLine;
+use crate::exit;
 
 /// Count rooms, points, blocks and points per class.
 #[derive(Debug, clap::Args)]
@@ -27,7 +30,7 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
             eprint!("\r\x1b[2Kreading {name}");
         }
     };
-    let areas = prepare::stats(&args.path, args.on_bad_line.into(), &mut progress)?;
+    let prepare::Stats { areas, failed, of_shards } = prepare::stats(&args.path, args.on_bad_line.into(), &mut progress)?;
     if !quiet {
         eprint!("\r\x1b[2K");
     }
@@ -50,5 +53,15 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
     for (name, count) in CLASSES.iter().zip(&totals) {
         println!("  {name:<9} {count:>12} {:>6.2} %", 100.0 * *count as f64 / all as f64);
     }
-    Ok(ExitCode::SUCCESS)
+    if failed.is_empty() {
+        return Ok(ExitCode::SUCCESS);
+    }
+    // The totals above leave these out; each error names its file and what
+    // to do (a damaged shard: delete it and rerun split).
+    let what = if of_shards { "shards" } else { "rooms" };
+    eprintln!("{} {what} could not be read and are not counted above:", failed.len());
+    for (name, error) in &failed {
+        eprintln!("  {name}: {error}");
+    }
+    Ok(ExitCode::from(failed.iter().map(|(_, e)| exit::code(e)).max().unwrap_or(exit::DATA)))
 }

@@ -425,7 +425,7 @@ fn grid_too_large<P: Planar>(coordinates: &[P], axis: usize, limit: f64, options
         options.block_size, options.stride
     );
     match locate(farthest) {
-        Some((path, line)) => Error::Format { path, line, message },
+        Some((path, line)) => Error::at_line(path, line, message),
         None => Error::invalid(format!("the point at index {farthest}: {message}")),
     }
 }

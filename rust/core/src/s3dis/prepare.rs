@@ -550,10 +550,24 @@ pub fn find_shards(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
     Ok(shards)
 }
 
+/// What [`stats`] found: the totals of every room or shard it could read,
+/// and each one it could not, with why (a damaged shard, a bad line).
+#[derive(Debug, Default)]
+pub struct Stats {
+    pub areas: Vec<AreaStats>,
+    /// (`Area_N/room` of the shard or room, the error naming its file), in order.
+    pub failed: Vec<(String, Error)>,
+    /// Whether the input was a split output (shards were read, not rooms).
+    pub of_shards: bool,
+}
+
 /// Per-area totals of a raw tree, a `collect` output or a `split` output.
-/// `progress` is called once per room or shard with its name.
-pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)) -> Result<Vec<AreaStats>> {
-    let mut areas: Vec<AreaStats> = Vec::new();
+/// `progress` is called once per room or shard with its name. A shard or
+/// room that cannot be read is listed in [`Stats::failed`] and the others
+/// are counted, so one damaged file hides neither the rest nor the other
+/// damaged ones; every array of a shard is checked against its checksum.
+pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)) -> Result<Stats> {
+    let mut stats = Stats::default();
     let entry = |areas: &mut Vec<AreaStats>, area: &str| -> usize {
         if areas.last().is_none_or(|a| a.area != area) {
             areas.push(AreaStats { area: area.to_string(), ..AreaStats::default() });
@@ -562,32 +576,52 @@ pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)
     };
     let shards = if input.is_dir() { find_shards(input)? } else { Vec::new() };
     if !shards.is_empty() {
+        stats.of_shards = true;
+        let read = |path: &Path| -> Result<(Header, [u64; CLASSES.len()])> {
+            let header = read_shard_header(path)?;
+            store::verify(path, &header)?;
+            let labels = header.array("labels").ok_or_else(|| store::damaged(path, "it has no labels array"))?;
+            let histogram = class_histogram(&store::read_array(path, labels)?);
+            Ok((header, histogram))
+        };
         for (area, path) in shards {
             progress(&path.to_string_lossy());
-            let header = read_shard_header(&path)?;
-            let k = entry(&mut areas, &area);
-            let labels = header.array("labels").cloned().expect("checked by read_shard_header");
-            let histogram = class_histogram(&store::read_array(&path, &labels)?);
-            let a = &mut areas[k];
+            let (header, histogram) = match read(&path) {
+                Ok(read) => read,
+                Err(error) => {
+                    let room = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                    stats.failed.push((format!("{area}/{room}"), error));
+                    continue;
+                }
+            };
+            let k = entry(&mut stats.areas, &area);
+            let a = &mut stats.areas[k];
             a.rooms += 1;
             a.points += header.meta("points").and_then(|p| p.parse::<u64>().ok()).unwrap_or(0);
-            *a.blocks.get_or_insert(0) += labels.shape.first().copied().unwrap_or(0);
+            *a.blocks.get_or_insert(0) += header.array("labels").and_then(|l| l.shape.first().copied()).unwrap_or(0);
             for (total, count) in a.class_points.iter_mut().zip(histogram) {
                 *total += count;
             }
         }
-        return Ok(areas);
+        return Ok(stats);
     }
     for source in find_rooms(input, &[])? {
-        progress(&format!("{}/{}", source.area, source.name));
-        let room = load_source(&source, policy)?;
-        let k = entry(&mut areas, &source.area);
-        let a = &mut areas[k];
+        let name = format!("{}/{}", source.area, source.name);
+        progress(&name);
+        let room = match load_source(&source, policy) {
+            Ok(room) => room,
+            Err(error) => {
+                stats.failed.push((name, error));
+                continue;
+            }
+        };
+        let k = entry(&mut stats.areas, &source.area);
+        let a = &mut stats.areas[k];
         a.rooms += 1;
         a.points += room.len() as u64;
         for (total, count) in a.class_points.iter_mut().zip(class_histogram(&room.label)) {
             *total += count;
         }
     }
-    Ok(areas)
+    Ok(stats)
 }

@@ -303,23 +303,18 @@ pub fn annotation_files(room_dir: &Path, policy: BadLinePolicy) -> Result<(Vec<L
         };
         if let Some(fault) = fault {
             if policy == BadLinePolicy::Error {
-                return Err(Error::Format {
+                return Err(Error::in_file(
                     path,
-                    line: 0,
-                    message: format!(
+                    format!(
                         "{fault}; to leave such files out and list them in the report, pass on_bad_line=\"skip\" (CLI: --on-bad-line skip)"
                     ),
-                });
+                ));
             }
             report.push(passed_over(&path, format!("{fault}; not read")));
         }
     }
     if files.is_empty() {
-        return Err(Error::Format {
-            path: annotations,
-            line: 0,
-            message: "no annotation files (<class>_<k>.txt) in this folder".into(),
-        });
+        return Err(Error::in_file(annotations, "no annotation files (<class>_<k>.txt) in this folder"));
     }
     Ok((files, report))
 }
@@ -451,11 +446,7 @@ pub fn load_room(room_dir: &Path, policy: BadLinePolicy) -> Result<Room> {
 
     let total: usize = per_file.iter().map(FileResult::len).sum();
     if total == 0 {
-        return Err(Error::Format {
-            path: room_dir.join("Annotations"),
-            line: 0,
-            message: "the room holds no points".into(),
-        });
+        return Err(Error::in_file(room_dir.join("Annotations"), "the room holds no points"));
     }
     // Every chunk's slice of the final arrays, so they fill in parallel.
     let pieces: Vec<(&[Point], u8)> = per_file
@@ -517,8 +508,8 @@ pub fn load_room(room_dir: &Path, policy: BadLinePolicy) -> Result<Room> {
                 highest[axis].0
             );
             return Err(match at(piece, i) {
-                Some((path, line)) => Error::Format { path, line, message },
-                None => Error::Format { path: room_dir.join("Annotations"), line: 0, message },
+                Some((path, line)) => Error::at_line(path, line, message),
+                None => Error::in_file(room_dir.join("Annotations"), message),
             });
         }
     }
@@ -582,14 +573,14 @@ fn parse_file(path: &Path, policy: BadLinePolicy, buffer: &mut Vec<u8>) -> Resul
                 }),
                 Repair::Failed { detail } => {
                     if policy == BadLinePolicy::Error {
-                        return Err(Error::Format {
-                            path: path.to_path_buf(),
+                        return Err(Error::at_line(
+                            path,
                             line,
-                            message: format!(
+                            format!(
                                 "{detail}: {:?}; to drop such lines and list them in the report, pass on_bad_line=\"skip\" (CLI: --on-bad-line skip)",
                                 issue.text
                             ),
-                        });
+                        ));
                     }
                     report.push(ReportEntry {
                         file: path.to_path_buf(),
@@ -608,7 +599,7 @@ fn parse_file(path: &Path, policy: BadLinePolicy, buffer: &mut Vec<u8>) -> Resul
         // A file without a single point is a truncated or broken copy.
         let message = "the file holds no points (empty file)".to_string();
         if policy == BadLinePolicy::Error {
-            return Err(Error::Format { path: path.to_path_buf(), line: 0, message });
+            return Err(Error::in_file(path, message));
         }
         report.push(ReportEntry {
             file: path.to_path_buf(),
@@ -656,7 +647,7 @@ mod tests {
         }
     }
 
-    fn format_error(error: Error) -> (PathBuf, u64, String) {
+    fn format_error(error: Error) -> (PathBuf, Option<u64>, String) {
         match error {
             Error::Format { path, line, message } => (path, line, message),
             other => panic!("expected a format error, got {other:?}"),
@@ -667,7 +658,7 @@ mod tests {
     fn a_value_beyond_float32_is_a_bad_line_with_its_file_and_line() {
         let room = TempRoom::new("f32", &[("wall_1.txt", b"0 0 0 1 1 1\n1e39 1 2 3 4 5\n2 2 2 3 3 3\n")]);
         let (path, line, message) = format_error(load_room(&room.dir(), BadLinePolicy::Error).unwrap_err());
-        assert_eq!((path, line), (room.annotation("wall_1.txt"), 2));
+        assert_eq!((path, line), (room.annotation("wall_1.txt"), Some(2)));
         assert!(message.contains("float32") && message.contains("1e39"), "{message}");
         let skipped = load_room(&room.dir(), BadLinePolicy::Skip).unwrap();
         assert_eq!(skipped.len(), 2);
@@ -678,7 +669,7 @@ mod tests {
         for bad in ["inf 1 2 3 4 5", "1 nan 2 3 4 5", "1 2 1e400 3 4 5", "-3.5e38 0 0 1 1 1"] {
             let room = TempRoom::new("nonfinite", &[("wall_1.txt", format!("0 0 0 1 1 1\n{bad}\n").as_bytes())]);
             let (_, line, _) = format_error(load_room(&room.dir(), BadLinePolicy::Error).unwrap_err());
-            assert_eq!(line, 2, "{bad}");
+            assert_eq!(line, Some(2), "{bad}");
         }
     }
 
@@ -687,7 +678,7 @@ mod tests {
         // Each value within float32's range, their difference beyond it.
         let room = TempRoom::new("wide", &[("chair_1.txt", b"-3e38 0 0 1 1 1\n0 0 0 1 1 1\n"), ("wall_1.txt", b"1 1 1 1 1 1\n3e38 0 0 1 1 1\n")]);
         let (path, line, message) = format_error(load_room(&room.dir(), BadLinePolicy::Skip).unwrap_err());
-        assert_eq!((path, line), (room.annotation("wall_1.txt"), 2));
+        assert_eq!((path, line), (room.annotation("wall_1.txt"), Some(2)));
         assert!(message.contains("chair_1.txt, line 1"), "{message}");
     }
 
@@ -700,7 +691,7 @@ mod tests {
         assert_eq!(loaded.locate(1), Some((room.annotation("table_1.txt"), 3)));
         let options = BlockOptions { min_points: 1, ..Default::default() };
         let (path, line, message) = format_error(loaded.blocks(&options).unwrap_err());
-        assert_eq!((path, line), (room.annotation("table_1.txt"), 3));
+        assert_eq!((path, line), (room.annotation("table_1.txt"), Some(3)));
         assert!(message.contains("along x") && message.contains("metres"), "{message}");
         // The raw arrays' split names the point by index instead.
         let error = super::super::room_blocks(&loaded.xyz, &loaded.rgb, &loaded.label, &options).unwrap_err();
@@ -743,8 +734,12 @@ mod tests {
             make(&room.annotation(name));
             let result = load_room(&room.dir(), BadLinePolicy::Error);
             if *refused {
-                let (path, line, message) = format_error(result.unwrap_err());
-                assert_eq!((path, line), (room.annotation(name), 0), "{name}: {message}");
+                let error = result.unwrap_err();
+                // A fault of the whole file names no line (it said "line 0").
+                let text = error.to_string();
+                assert!(!text.contains(", line"), "{name}: {text}");
+                let (path, line, message) = format_error(error);
+                assert_eq!((path, line), (room.annotation(name), None), "{name}: {message}");
                 assert!(message.contains("on_bad_line"), "{message}");
             } else {
                 let loaded = result.unwrap();

@@ -1,8 +1,8 @@
 //! The checks both command lines (`contextnet3d-blocks` and `contextnet3d
 //! prepare s3dis`) and Python's `prepare` / `collect` make before any work,
 //! in one place so that they say the same words: numbers in range, RAW a
-//! folder of rooms (not a file, not one room), OUT a folder, and an output
-//! that fits on the disk.
+//! folder of rooms (not a file, not one room), OUT a folder, an output
+//! that fits on the disk, and rooms in flight that fit in memory.
 
 use std::path::Path;
 
@@ -10,6 +10,7 @@ use super::blocks::{BlockOptions, CHANNELS};
 use super::prepare::{self, RoomSource};
 use super::{inputs, store};
 use crate::error::{Error, Result};
+use crate::{memory, parallel};
 
 /// Points per block at most: a block row is 45 bytes a point, so this is
 /// 47 MB a block (PointNet uses 4096).
@@ -35,6 +36,18 @@ const RAW_BYTES_PER_POINT: u64 = 30;
 /// 14,300 points a block; with it the estimate of their shards is 21 MB,
 /// against 22 MB written.
 const POINTS_PER_SQUARE_METRE: f64 = 15_000.0;
+
+/// Bytes of memory a room's point costs while the room is read: its raw
+/// text, the parsed pieces and the room's arrays, which overlap at the
+/// parse's peak. Measured on the sample rooms (peak RSS over the process's
+/// before, 120,000 and 309,431 points, 1 and 2 threads): 67-72 bytes a
+/// point; with the blocks model below, a whole split's peak is estimated
+/// at 100 / 161 bytes a point for strides 1.0 / 0.5 against 82 / 130
+/// measured (docs/reliability.md).
+const PARSE_BYTES_PER_POINT: u64 = 80;
+/// Bytes of memory each of a point's memberships of a block costs while a
+/// room is cut into blocks (its index in the block's list of members).
+const MEMBERSHIP_BYTES: u64 = 8;
 
 /// How the checked values are named in messages: the command lines' flags
 /// (`--num-point`) or Python's keywords (`num_point`).
@@ -109,12 +122,24 @@ pub fn block_options(
     Ok(options)
 }
 
-/// Checks a thread count (the pool's own upper bound applies after).
+/// Checks a thread count against 1 and the pool's upper bound
+/// ([`parallel::check_num_threads`]), naming it as the caller spelt it
+/// (`--threads`), so that both command lines refuse it in the same words.
 pub fn threads(naming: Naming, threads: i128) -> Result<usize> {
-    if threads < 1 || threads > usize::MAX as i128 {
-        return Err(Error::invalid(format!("{} must be a whole number >= 1, got {threads}", naming.name("threads"))));
+    let name = naming.name("threads");
+    if threads < 1 {
+        return Err(Error::invalid(format!("{name} must be a whole number >= 1, got {threads}")));
     }
-    Ok(threads as usize)
+    // Beyond usize is beyond the bound too: the largest usize gets the
+    // bound's message (which names the limit), not a wrapped count.
+    parallel::check_num_threads(usize::try_from(threads).unwrap_or(usize::MAX), &name)
+}
+
+/// Checks the thread count `CONTEXTNET3D_NUM_THREADS` asks for, when no
+/// `--threads` is given, before any work: otherwise a bad setting would
+/// only be met by the first room, which would fail with it, and every room after it.
+pub fn threads_from_environment() -> Result<()> {
+    parallel::num_threads().map(drop)
 }
 
 /// Checks RAW and OUT before anything is made: RAW must be a folder of
@@ -165,6 +190,15 @@ fn points_of(source: &RoomSource) -> u64 {
     inputs::fingerprint(source).map_or(0, |f| inputs::total_size(&f) / RAW_BYTES_PER_POINT)
 }
 
+/// Bytes of the shards of `points` points: each point lies in
+/// (block / stride)² blocks and a block of S3DIS's density keeps
+/// `num_point` of its points.
+fn shard_bytes(points: u64, o: &BlockOptions) -> f64 {
+    let overlap = (o.block_size / o.stride).powi(2);
+    let kept = (o.num_point as f64 / (POINTS_PER_SQUARE_METRE * o.block_size * o.block_size)).min(1.0);
+    points as f64 * overlap * kept * SHARD_BYTES_PER_POINT as f64
+}
+
 /// Bytes a run will write, estimated before it starts: for `collect`
 /// (`options` None) 16 bytes a point; for `split`, each point lies in
 /// (block / stride)² blocks and a block of S3DIS's density keeps
@@ -174,11 +208,7 @@ pub fn estimate_output_bytes(rooms: &[RoomSource], out: &Path, options: Option<&
     let points: u64 = rooms.iter().map(points_of).sum();
     let estimate = match options {
         None => points * ROOM_BYTES_PER_POINT,
-        Some(o) => {
-            let overlap = (o.block_size / o.stride).powi(2);
-            let kept = (o.num_point as f64 / (POINTS_PER_SQUARE_METRE * o.block_size * o.block_size)).min(1.0);
-            (points as f64 * overlap * kept * SHARD_BYTES_PER_POINT as f64) as u64
-        }
+        Some(o) => shard_bytes(points, o) as u64,
     };
     let ext = if options.is_some() { prepare::BLOCKS_EXT } else { prepare::ROOM_EXT };
     let existing: u64 = rooms
@@ -210,6 +240,102 @@ pub fn check_disk(rooms: &[RoomSource], out: &Path, options: Option<&BlockOption
     Ok(())
 }
 
+/// Bytes of memory one room of `points` points needs at its peak: (to read
+/// it (the parse), to cut it into blocks (for a split: each point listed in
+/// (block / stride)² blocks, and the room's blocks, sized as
+/// [`estimate_output_bytes`] sizes them, held until the shard is written)).
+fn room_working_set(points: u64, options: Option<&BlockOptions>) -> (u64, u64) {
+    let parse = points.saturating_mul(PARSE_BYTES_PER_POINT);
+    let Some(o) = options else { return (parse, 0) };
+    let overlap = (o.block_size / o.stride).powi(2);
+    let memberships = points as f64 * overlap * MEMBERSHIP_BYTES as f64;
+    (parse, (memberships + shard_bytes(points, o)) as u64)
+}
+
+/// A run's peak memory, estimated before it starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MemoryEstimate<'r> {
+    /// Bytes to read the rooms in flight.
+    pub parse: u64,
+    /// Bytes to cut them into blocks (0 for a collect).
+    pub blocks: u64,
+    /// The largest room (None when there are none).
+    pub largest: Option<&'r RoomSource>,
+}
+
+impl MemoryEstimate<'_> {
+    pub fn total(&self) -> u64 {
+        self.parse.saturating_add(self.blocks)
+    }
+}
+
+/// The memory a run needs at its peak: the working sets of the
+/// `rooms_in_flight` largest rooms together (a run holds that many rooms at
+/// once; the loop today takes one room at a time, parallel inside it).
+pub fn estimate_memory_bytes<'r>(rooms: &'r [RoomSource], options: Option<&BlockOptions>, rooms_in_flight: usize) -> MemoryEstimate<'r> {
+    let mut sets: Vec<((u64, u64), &RoomSource)> = rooms.iter().map(|r| (room_working_set(points_of(r), options), r)).collect();
+    sets.sort_by(|a, b| (b.0 .0.saturating_add(b.0 .1)).cmp(&a.0 .0.saturating_add(a.0 .1)));
+    let in_flight = &sets[..rooms_in_flight.max(1).min(sets.len())];
+    MemoryEstimate {
+        parse: in_flight.iter().fold(0u64, |sum, ((parse, _), _)| sum.saturating_add(*parse)),
+        blocks: in_flight.iter().fold(0u64, |sum, ((_, blocks), _)| sum.saturating_add(*blocks)),
+        largest: sets.first().map(|(_, r)| *r),
+    }
+}
+
+/// Refuses a run whose rooms in flight need more memory than the system has
+/// available now (MemAvailable + SwapFree of /proc/meminfo); where the
+/// system does not say (not Linux), the check is skipped. A run past it
+/// would be killed by the kernel part-way through a room, or swap for hours.
+pub fn check_memory(naming: Naming, rooms: &[RoomSource], options: Option<&BlockOptions>, rooms_in_flight: usize) -> Result<()> {
+    check_memory_against(naming, rooms, options, rooms_in_flight, memory::available_bytes())
+}
+
+/// [`check_memory`] against a given amount of available memory (None:
+/// unknown, nothing refused).
+pub fn check_memory_against(
+    naming: Naming,
+    rooms: &[RoomSource],
+    options: Option<&BlockOptions>,
+    rooms_in_flight: usize,
+    available: Option<u64>,
+) -> Result<()> {
+    let Some(available) = available else { return Ok(()) };
+    let estimate = estimate_memory_bytes(rooms, options, rooms_in_flight);
+    let Some(largest) = estimate.largest.filter(|_| estimate.total() > available) else { return Ok(()) };
+    let in_flight = rooms_in_flight.max(1).min(rooms.len());
+    let room = format!("{}/{} (about {} points)", largest.area, largest.name, points_of(largest));
+    let what = if in_flight == 1 {
+        format!("the largest room, {room},")
+    } else {
+        format!("the {in_flight} largest rooms, in flight at once (the largest {room}),")
+    };
+    let job = if options.is_some() { "to read and cut into blocks" } else { "to read" };
+    // Only what would help: fewer rooms at once, then smaller blocks when
+    // reading alone fits, then more memory.
+    let mut remedies = Vec::new();
+    if in_flight > 1 {
+        remedies.push(format!("fewer {} (rooms in flight)", naming.name("threads")));
+    }
+    if estimate.blocks > 0 && estimate.parse <= available {
+        remedies.push(format!("a smaller {} or a larger {}", naming.name("num_point"), naming.name("stride")));
+    }
+    remedies.push("free memory (close other programs), or prepare that room on a machine with more".to_string());
+    let human = |bytes: u64| memory::human_bytes(u128::from(bytes));
+    let parts = if options.is_some() {
+        format!(" ({} to read, {} for the blocks)", human(estimate.parse), human(estimate.blocks))
+    } else {
+        String::new()
+    };
+    Err(Error::invalid(format!(
+        "{what} is estimated to need {} of memory {job}{parts}, and this machine has {} available \
+         (MemAvailable + SwapFree in /proc/meminfo); use {}",
+        human(estimate.total()),
+        human(available),
+        remedies.join(", ")
+    )))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -235,6 +361,16 @@ mod tests {
         let keyword = block_options(Naming::Keywords, 1.0, 1.0, 0, 100, 0, Sampling::NoReplacement, Features::PointNet);
         assert!(message(keyword).starts_with("num_point must be"));
         assert_eq!(threads(Naming::Flags, -2).unwrap_err().to_string(), "--threads must be a whole number >= 1, got -2");
+        let limit = parallel::max_threads();
+        assert_eq!(threads(Naming::Flags, 3).unwrap(), 3);
+        assert_eq!(threads(Naming::Flags, limit as i128).unwrap(), limit);
+        for over in [limit as i128 + 1, 10_000, 1 << 40, i128::MAX] {
+            let message = threads(Naming::Flags, over).unwrap_err().to_string();
+            // The flag is named, and the bound, whatever the number asked.
+            assert!(message.starts_with("--threads asks for "), "{message}");
+            assert!(message.contains(&format!("use at most {limit}")), "{message}");
+        }
+        assert!(threads(Naming::Keywords, 1 << 40).unwrap_err().to_string().starts_with("threads asks for"));
     }
 
     #[test]
@@ -270,6 +406,49 @@ mod tests {
         o.stride = 0.5; // every point in 4 blocks
         assert_eq!(estimate_output_bytes(&rooms, &out, Some(&o)), 147_456);
         assert!(check_disk(&rooms, &out, Some(&o)).is_ok());
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn rooms_that_do_not_fit_in_the_available_memory_are_refused_saying_what_helps() {
+        let dir = std::env::temp_dir().join(format!("c3d-memory-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        for (room, lines) in [("office_1", 3000), ("office_2", 1000)] {
+            let annotations = dir.join("Area_1").join(room).join("Annotations");
+            std::fs::create_dir_all(&annotations).unwrap();
+            std::fs::write(annotations.join("wall_1.txt"), "1.000 2.000 3.000 100 200 300\n".repeat(lines)).unwrap(); // 30 B a line
+        }
+        let rooms = prepare::find_rooms(&dir, &[]).unwrap();
+        // Reading: 80 bytes a point, for the largest room (one in flight) or the two largest.
+        let one = estimate_memory_bytes(&rooms, None, 1);
+        assert_eq!((one.parse, one.blocks, one.largest.map(|r| r.name.as_str())), (3000 * 80, 0, Some("office_1")));
+        assert_eq!(estimate_memory_bytes(&rooms, None, 2).parse, 4000 * 80);
+        assert_eq!(estimate_memory_bytes(&rooms, None, 9).parse, 4000 * 80);
+        // Cutting at 1 m / 0.5 m: every point in 4 blocks (8 bytes a
+        // membership) plus the room's blocks as the disk estimate sizes them.
+        let mut o = options(1.0, 0.5, 4096, 100, 0).unwrap();
+        let blocks = 3000 * 4 * 8 + estimate_output_bytes(&rooms[..1], &dir.join("out"), Some(&o));
+        assert_eq!(estimate_memory_bytes(&rooms, Some(&o), 1).blocks, blocks);
+
+        let refuse = |options: Option<&BlockOptions>, in_flight: usize, naming: Naming, available: u64| {
+            check_memory_against(naming, &rooms, options, in_flight, Some(available)).unwrap_err().to_string()
+        };
+        assert!(check_memory_against(Naming::Flags, &rooms, None, 1, None).is_ok(), "unknown memory: no check");
+        assert!(check_memory_against(Naming::Flags, &rooms, None, 1, Some(3000 * 80)).is_ok());
+        let read = refuse(None, 1, Naming::Flags, 3000 * 80 - 1);
+        assert!(read.starts_with("the largest room, Area_1/office_1 (about 3000 points), is estimated to need "), "{read}");
+        assert!(read.contains(" of memory to read, and this machine has ") && read.ends_with("use free memory (close other programs), or prepare that room on a machine with more"), "{read}");
+        // Reading fits, the blocks do not: smaller blocks would help, so say so.
+        let split = refuse(Some(&o), 1, Naming::Flags, 3000 * 80 + 1);
+        assert!(split.contains("to read and cut into blocks") && split.contains("use a smaller --num-point or a larger --stride, free memory"), "{split}");
+        assert!(refuse(Some(&o), 1, Naming::Keywords, 3000 * 80 + 1).contains("a smaller num_point or a larger stride"));
+        // Reading alone does not fit: smaller blocks would not help.
+        assert!(!refuse(Some(&o), 1, Naming::Flags, 1000).contains("--num-point"));
+        let two = refuse(None, 2, Naming::Flags, 3000 * 80);
+        assert!(two.starts_with("the 2 largest rooms, in flight at once (the largest Area_1/office_1 (about 3000 points)),"), "{two}");
+        assert!(two.contains("use fewer --threads (rooms in flight), free memory"), "{two}");
+        o.stride = 1.0;
+        assert!(check_memory_against(Naming::Flags, &[], Some(&o), 1, Some(0)).is_ok(), "no rooms, nothing to hold");
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

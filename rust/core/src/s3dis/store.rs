@@ -265,14 +265,13 @@ pub fn write_file(path: &Path, kind: &str, meta: &[(String, String)], arrays: &[
 
 /// A prepared file that cannot be read: what is wrong and what to do.
 pub(crate) fn damaged(path: &Path, why: &str) -> Error {
-    Error::Format {
-        path: path.to_path_buf(),
-        line: 0,
-        message: format!(
+    Error::in_file(
+        path,
+        format!(
             "damaged or foreign prepared file: {why}; delete it and make it again \
              (collect makes .room files, split .blocks files; a rerun of the same command redoes it)"
         ),
-    }
+    )
 }
 
 /// Reads and checks a header without reading the arrays: the header length
