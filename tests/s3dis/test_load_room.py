@@ -134,7 +134,8 @@ def test_missing_annotations_folder_is_file_not_found(tmp_path: Path) -> None:
 
 def test_empty_file_is_an_error_or_skipped_and_reported(tmp_path: Path) -> None:
     room_dir = write_room(tmp_path, {"wall_1.txt": GOOD, "door_1.txt": b""})
-    with pytest.raises(DataFormatError, match=r"door_1\.txt, line 0: the file holds no points"):
+    # A fault of the whole file: no line is named.
+    with pytest.raises(DataFormatError, match=r"door_1\.txt: the file holds no points"):
         load_room(room_dir)
     room = load_room(room_dir, on_bad_line="skip")
     assert len(room) == 2 and [(e.line, e.action) for e in room.report] == [(0, "skipped")]
@@ -209,8 +210,9 @@ def test_an_entry_that_looks_like_an_annotation_but_cannot_be_read_is_refused_or
     entry = room_dir / "Annotations" / name
     make(entry)
     # Never opened: a FIFO or /dev/zero would hang the reader.
-    with pytest.raises(DataFormatError, match=re.escape(f"{name}, line 0: ") + ".*" + re.escape(words)):
+    with pytest.raises(DataFormatError, match=re.escape(f"{name}: ") + ".*" + re.escape(words)) as refused:
         load_room(room_dir)
+    assert ", line" not in str(refused.value)  # a fault of the whole file names no line
     room = load_room(room_dir, on_bad_line="skip")
     assert len(room) == 3  # wall_1 (2 points) and stairs_1 (clutter)
     assert [(e.file, e.line, e.action) for e in room.report] == [(str(entry), 0, "skipped")]
