@@ -12,5 +12,6 @@ pub mod parallel;
 pub mod random;
 pub mod s3dis;
 pub mod sampling;
+pub mod scenes;
 
 pub use error::{Error, Result};

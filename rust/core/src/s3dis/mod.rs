@@ -17,7 +17,7 @@ pub mod blocks;
 mod fuzz;
 pub mod inputs;
 pub mod output_lock;
-mod parse;
+pub(crate) mod parse;
 pub mod prepare;
 pub mod run_arguments;
 pub mod random_blocks;

@@ -45,7 +45,7 @@ pub fn is_empty_line(line: &[u8]) -> bool {
 
 /// A number token as float64, or `None` when it is not a finite number.
 #[inline]
-fn parse_number(token: &[u8]) -> Option<f64> {
+pub(crate) fn parse_number(token: &[u8]) -> Option<f64> {
     let (negative, digits) = match token.first()? {
         b'-' => (true, &token[1..]),
         b'+' => (false, &token[1..]),
@@ -100,7 +100,7 @@ fn parse_coordinate(token: &[u8], field: usize) -> Result<f64, LineFault> {
 /// A colour channel: an integer 0-255, also when written as a float such as
 /// `106.000000`. Fractions and values outside 0-255 are refused.
 #[inline]
-fn parse_channel(token: &[u8]) -> Option<u8> {
+pub(crate) fn parse_channel(token: &[u8]) -> Option<u8> {
     if !token.is_empty() && token.len() <= 3 && token.iter().all(u8::is_ascii_digit) {
         let value = token.iter().fold(0u32, |v, &d| v * 10 + u32::from(d - b'0'));
         return u8::try_from(value).ok();

@@ -165,7 +165,7 @@ pub fn remove_stale_temporaries(path: &Path) -> Result<()> {
 /// Writes the temporary file beside `path` with `write` (given its path),
 /// syncs it and renames it to `path`: readers see the old file or the whole
 /// new one, never a part. The temporary is removed if anything fails.
-fn write_via_temporary(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<()> {
+pub fn write_via_temporary(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<()> {
     if let Some(dir) = path.parent() {
         fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }

@@ -1,0 +1,360 @@
+//! Scenes: the points of any scan, however they were stored.
+//!
+//! A [`Scene`] is the general form of an S3DIS [`Room`]: float64 points
+//! shifted to their minimum corner in float64 and only then cast to float32
+//! (so a survey in UTM metres keeps its millimetres), the offset kept to
+//! export back to the scan's own coordinates, optional colour and optional
+//! per-point labels. [`read_scene`] reads any supported file or an S3DIS room
+//! folder; each format has its own module:
+//!
+//! - [`ply`]: PLY, ascii and binary of either endianness (and [`write_ply`]);
+//! - [`las`]: LAS/LAZ 1.0-1.4 (and [`write_las_with_labels`]);
+//! - [`pcd`]: PCD, ascii, binary and binary_compressed;
+//! - [`npy`]: `.npy` arrays (N×3, N×6 with colour, N×7 with a label);
+//! - [`text`]: plain `x y z [r g b [label]]` lines.
+//!
+//! [`SceneReader`] gives a scan's points a chunk at a time in their original
+//! float64 coordinates, for scans larger than memory (see [`reader`]).
+
+pub mod las;
+pub mod npy;
+pub mod pcd;
+pub mod ply;
+pub mod reader;
+pub mod text;
+
+pub use las::write_las_with_labels;
+pub use ply::write_ply;
+pub use reader::SceneReader;
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::memory;
+use crate::s3dis::{self, BadLinePolicy, Room};
+
+/// Where a scene's points came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SceneFormat {
+    /// An S3DIS room folder (`<room>/Annotations/<class>_<k>.txt`).
+    S3disRoom,
+    Ply,
+    Las,
+    Laz,
+    Pcd,
+    Npy,
+    /// Plain `x y z [r g b [label]]` lines.
+    Text,
+}
+
+impl SceneFormat {
+    /// The name used in Python and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SceneFormat::S3disRoom => "s3dis",
+            SceneFormat::Ply => "ply",
+            SceneFormat::Las => "las",
+            SceneFormat::Laz => "laz",
+            SceneFormat::Pcd => "pcd",
+            SceneFormat::Npy => "npy",
+            SceneFormat::Text => "text",
+        }
+    }
+
+    /// The format a path names: a folder is an S3DIS room, a file goes by its
+    /// extension (case-insensitive); `None` for anything else.
+    pub fn of_path(path: &Path) -> Option<SceneFormat> {
+        if path.is_dir() {
+            return Some(SceneFormat::S3disRoom);
+        }
+        let extension = path.extension()?.to_string_lossy().to_ascii_lowercase();
+        Some(match extension.as_str() {
+            "ply" => SceneFormat::Ply,
+            "las" => SceneFormat::Las,
+            "laz" => SceneFormat::Laz,
+            "pcd" => SceneFormat::Pcd,
+            "npy" => SceneFormat::Npy,
+            "txt" | "xyz" => SceneFormat::Text,
+            _ => return None,
+        })
+    }
+}
+
+/// The extensions [`read_scene`] reads, for messages.
+pub const EXTENSIONS: &str = ".ply, .las, .laz, .pcd, .npy, .txt, .xyz (or an S3DIS room folder)";
+
+/// One scene: points shifted so that the minimum corner is the origin.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The file's stem, or the room folder's name.
+    pub name: String,
+    /// The float64 minimum corner subtracted: original = xyz + offset.
+    pub offset: [f64; 3],
+    /// Coordinates minus `offset`, shifted in float64 then cast to float32.
+    pub xyz: Vec<[f32; 3]>,
+    /// x and y minus `offset` in float64: block membership is decided on
+    /// these, as PointNet decides it for S3DIS.
+    pub xy64: Vec<[f64; 2]>,
+    pub rgb: Option<Vec<[u8; 3]>>,
+    /// Per-point labels (class indices), where the source has them.
+    pub labels: Option<Vec<u8>>,
+    pub source: PathBuf,
+    pub format: SceneFormat,
+}
+
+impl Scene {
+    pub fn len(&self) -> usize {
+        self.xyz.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.xyz.is_empty()
+    }
+
+    /// Point `index` in the scan's own coordinates (float64).
+    pub fn point64(&self, index: usize) -> [f64; 3] {
+        let [x, y] = self.xy64[index];
+        [x + self.offset[0], y + self.offset[1], f64::from(self.xyz[index][2]) + self.offset[2]]
+    }
+
+    /// A scene from points in their original float64 coordinates: the
+    /// minimum corner is found and subtracted in float64, then the shifted
+    /// points are cast to float32. A non-finite coordinate, or a scene whose
+    /// extent float32 cannot hold, is an error naming `source` and the point.
+    pub fn from_points(
+        name: String,
+        source: PathBuf,
+        format: SceneFormat,
+        points: &[[f64; 3]],
+        rgb: Option<Vec<[u8; 3]>>,
+        labels: Option<Vec<u8>>,
+    ) -> Result<Scene> {
+        if let Some(index) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+            return Err(point_error(&source, index, format!("has a non-finite coordinate {:?}", points[index])));
+        }
+        let mut offset = [f64::INFINITY; 3];
+        for point in points {
+            for axis in 0..3 {
+                offset[axis] = offset[axis].min(point[axis]);
+            }
+        }
+        if points.is_empty() {
+            return Err(Error::Format { path: source, line: 0, message: "the file holds no points".into() });
+        }
+        let count = points.len();
+        let mut xyz = memory::try_with_capacity::<[f32; 3]>(count, || format!("the float32 points of {} ({count} points)", source.display()))?;
+        let mut xy64 = memory::try_with_capacity::<[f64; 2]>(count, || format!("the float64 x, y of {} ({count} points)", source.display()))?;
+        for (index, point) in points.iter().enumerate() {
+            let shifted = [point[0] - offset[0], point[1] - offset[1], point[2] - offset[2]];
+            let single = shifted.map(|v| v as f32);
+            if !single.iter().all(|v| v.is_finite()) {
+                return Err(point_error(
+                    &source,
+                    index,
+                    format!("lies {shifted:?} from the scene's minimum corner, beyond float32's range; the coordinates are not metres, or the file mixes far-apart scans"),
+                ));
+            }
+            xyz.push(single);
+            xy64.push([shifted[0], shifted[1]]);
+        }
+        for (what, len) in [("colours", rgb.as_ref().map(Vec::len)), ("labels", labels.as_ref().map(Vec::len))] {
+            if let Some(len) = len.filter(|&len| len != count) {
+                return Err(Error::invalid(format!("{}: {len} {what} for {count} points", source.display())));
+            }
+        }
+        Ok(Scene { name, offset, xyz, xy64, rgb, labels, source, format })
+    }
+}
+
+/// Points in a scan's own float64 coordinates, in file order, with their
+/// colours and labels where the file has them: a whole file as a reader
+/// gives it, or the next part of one ([`SceneReader`]'s chunks).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SceneChunk {
+    pub xyz: Vec<[f64; 3]>,
+    pub rgb: Option<Vec<[u8; 3]>>,
+    pub labels: Option<Vec<u8>>,
+}
+
+impl SceneChunk {
+    pub fn len(&self) -> usize {
+        self.xyz.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.xyz.is_empty()
+    }
+
+    /// The scene these points make (see [`Scene::from_points`]).
+    pub fn into_scene(self, path: &Path, format: SceneFormat) -> Result<Scene> {
+        Scene::from_points(scene_name(path), path.to_path_buf(), format, &self.xyz, self.rgb, self.labels)
+    }
+}
+
+/// An S3DIS room is a scene with colour and labels; its float64 x, y are
+/// kept (or made from the float32 points where the room has none).
+impl From<Room> for Scene {
+    fn from(room: Room) -> Scene {
+        let xy64 = if room.xy64.len() == room.xyz.len() {
+            room.xy64
+        } else {
+            room.xyz.iter().map(|p| [f64::from(p[0]), f64::from(p[1])]).collect()
+        };
+        // The room folder: the parent of the Annotations folder of its files.
+        let source = room
+            .sources
+            .first()
+            .and_then(|s| s.path.parent()?.parent().map(Path::to_path_buf))
+            .unwrap_or_else(|| PathBuf::from(&room.name));
+        Scene {
+            name: room.name,
+            offset: room.offset,
+            xyz: room.xyz,
+            xy64,
+            rgb: Some(room.rgb),
+            labels: Some(room.label),
+            source,
+            format: SceneFormat::S3disRoom,
+        }
+    }
+}
+
+/// A format error about point `index` (0-based) of a file.
+pub(crate) fn point_error(path: &Path, index: usize, what: String) -> Error {
+    Error::Format { path: path.to_path_buf(), line: 0, message: format!("point {index} {what}") }
+}
+
+/// A format error at a byte offset of a binary file (line 0).
+pub(crate) fn byte_error(path: &Path, offset: u64, what: impl std::fmt::Display) -> Error {
+    Error::Format { path: path.to_path_buf(), line: 0, message: format!("at byte offset {offset}: {what}") }
+}
+
+/// Labels as class indices: a value outside 0-255 is an error naming the
+/// file and the point (the network's classes are uint8).
+pub(crate) fn checked_label(path: &Path, index: usize, value: f64) -> Result<u8> {
+    if value.fract() == 0.0 && (0.0..=255.0).contains(&value) {
+        Ok(value as u8)
+    } else {
+        Err(point_error(
+            path,
+            index,
+            format!("has label {value}; labels must be whole numbers 0-255 (class indices); remap the classes first"),
+        ))
+    }
+}
+
+/// The name of a scene read from `path`: the file's stem or folder's name.
+pub(crate) fn scene_name(path: &Path) -> String {
+    let stem = if path.is_dir() { path.file_name() } else { path.file_stem() };
+    stem.map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+/// Reads a scene: an S3DIS room folder, or a file of a format its extension
+/// names (see [`EXTENSIONS`]).
+pub fn read_scene(path: &Path) -> Result<Scene> {
+    let format = SceneFormat::of_path(path).ok_or_else(|| {
+        if !path.exists() {
+            Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or folder"))
+        } else {
+            Error::invalid(format!("{}: not a scene format contextnet3d reads; it reads {EXTENSIONS}", path.display()))
+        }
+    })?;
+    match format {
+        SceneFormat::S3disRoom => {
+            let mut scene = Scene::from(s3dis::load_room(path, BadLinePolicy::Error)?);
+            scene.source = path.to_path_buf();
+            Ok(scene)
+        }
+        SceneFormat::Ply => ply::read_points(path)?.into_scene(path, format),
+        SceneFormat::Las | SceneFormat::Laz => las::read_points(path)?.into_scene(path, format),
+        SceneFormat::Pcd => pcd::read_points(path)?.into_scene(path, format),
+        SceneFormat::Npy => npy::read_points(path)?.into_scene(path, format),
+        SceneFormat::Text => text::read_points(path)?.into_scene(path, format),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp_file(name: &str, bytes: &[u8]) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("contextnet3d-scenes-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        path
+    }
+
+    /// A float64 (N, 3) `.npy` as numpy.save writes it (version 1).
+    fn npy_f64(points: &[[f64; 3]]) -> Vec<u8> {
+        let mut header = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({}, 3), }}", points.len());
+        while (10 + header.len() + 1) % 64 != 0 {
+            header.push(' ');
+        }
+        header.push('\n');
+        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+        bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        bytes.extend_from_slice(header.as_bytes());
+        for value in points.iter().flatten() {
+            bytes.extend_from_slice(&value.to_le_bytes());
+        }
+        bytes
+    }
+
+    #[test]
+    fn a_utm_sized_offset_keeps_millimetres() {
+        let points = [[500_000.0, 5_000_000.0, 100.0], [500_123.456, 5_000_789.012, 135.793], [500_999.999, 5_000_000.001, 100.0]];
+        let path = temp_file("utm.npy", &npy_f64(&points));
+        let scene = read_scene(&path).unwrap();
+        assert_eq!(scene.offset, [500_000.0, 5_000_000.0, 100.0]);
+        assert_eq!((scene.format, scene.name.as_str(), scene.len()), (SceneFormat::Npy, "utm", 3));
+        for (i, original) in points.iter().enumerate() {
+            let back = scene.point64(i);
+            for axis in 0..3 {
+                // float32 of values below 1000 m: spacing 6e-5 m, far below 1 mm.
+                assert!((back[axis] - original[axis]).abs() < 1e-4, "{back:?} vs {original:?}");
+                let single = f64::from(scene.xyz[i][axis]) + scene.offset[axis];
+                assert!((single - original[axis]).abs() < 1e-4, "{single} vs {}", original[axis]);
+            }
+            // x, y in float64 are exact differences.
+            assert_eq!(scene.xy64[i], [original[0] - 500_000.0, original[1] - 5_000_000.0]);
+        }
+        assert!(scene.rgb.is_none() && scene.labels.is_none());
+    }
+
+    #[test]
+    fn a_truncated_npy_names_the_file_and_what_is_missing() {
+        let mut bytes = npy_f64(&[[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+        bytes.truncate(bytes.len() - 5);
+        let path = temp_file("short.npy", &bytes);
+        let err = read_scene(&path).unwrap_err();
+        let Error::Format { path: named, message, .. } = &err else { panic!("{err:?}") };
+        assert_eq!(named, &path);
+        assert!(message.contains("ends early") && message.contains("48 bytes"), "{message}");
+    }
+
+    #[test]
+    fn an_unknown_extension_lists_the_formats_read() {
+        let path = temp_file("scan.e57", b"x");
+        let text = read_scene(&path).unwrap_err().to_string();
+        assert!(text.contains("scan.e57") && text.contains(".ply") && text.contains(".las"), "{text}");
+    }
+
+    #[test]
+    fn a_room_becomes_a_scene_with_its_colours_labels_and_float64_xy() {
+        let room = Room {
+            name: "office_1".into(),
+            xyz: vec![[0.0, 0.0, 0.0], [1.5, 2.0, 3.0]],
+            offset: [10.0, 20.0, 30.0],
+            rgb: vec![[1, 2, 3], [4, 5, 6]],
+            label: vec![2, 12],
+            xy64: vec![[0.0, 0.0], [1.5, 2.0]],
+            ..Room::default()
+        };
+        let scene = Scene::from(room);
+        assert_eq!((scene.name.as_str(), scene.format), ("office_1", SceneFormat::S3disRoom));
+        assert_eq!(scene.labels.as_deref(), Some(&[2u8, 12][..]));
+        assert_eq!(scene.rgb.as_deref(), Some(&[[1u8, 2, 3], [4, 5, 6]][..]));
+        assert_eq!(scene.point64(1), [11.5, 22.0, 33.0]);
+    }
+}
