@@ -13,6 +13,7 @@ from contextnet3d._native import (
     sample_surface,
     set_num_threads,
 )
+from contextnet3d.scenes import Scene, SceneReader, read_scene, write_las_with_labels, write_ply
 
 __all__ = [
     "DataFormatError",
@@ -22,4 +23,9 @@ __all__ = [
     "resample",
     "sample_surface",
     "set_num_threads",
+    "Scene",
+    "SceneReader",
+    "read_scene",
+    "write_las_with_labels",
+    "write_ply",
 ]

@@ -1,6 +1,7 @@
 """Type stub for the Rust extension module (rust/py). Checked by mypy.stubtest
 in tests/test_native_stub.py so it cannot drift from the module."""
 
+import os
 from typing import Any, Literal, final
 
 import numpy as np
@@ -29,6 +30,10 @@ __all__ = [
     "set_num_threads",
     "split_room",
     "verify_prepared",
+    "SceneReader",
+    "read_scene",
+    "write_las_with_labels",
+    "write_ply",
 ]
 
 class DataFormatError(ValueError):
@@ -214,3 +219,39 @@ def split_room(
 
 def read_room_file(path: str) -> dict[str, Any]:
     """Fields of a cached .room file (as load_room)."""
+
+# --- Scenes (rust/py/src/scenes.rs); typed wrappers in contextnet3d.scenes ---
+
+def read_scene(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Fields of a scene: name, offset, xyz, xy64, rgb (or None), labels (or None), source, format."""
+
+def write_ply(
+    path: str | os.PathLike[str],
+    xyz: npt.ArrayLike,
+    rgb: npt.ArrayLike | None = None,
+    labels: npt.ArrayLike | None = None,
+) -> None:
+    """Binary little-endian PLY: double x y z, uchar red green blue, uchar label; atomic."""
+
+def write_las_with_labels(
+    input: str | os.PathLike[str],
+    output: str | os.PathLike[str],
+    labels: npt.ArrayLike,
+    *,
+    chunk_points: int = ...,
+) -> None:
+    """Copies a LAS/LAZ file with only its classification set to labels; streaming, atomic."""
+
+@final
+class SceneReader:
+    """A scan's points a chunk at a time, in file order, float64."""
+
+    def __new__(cls, path: str | os.PathLike[str]) -> SceneReader: ...
+    def __len__(self) -> int: ...
+    @property
+    def format(self) -> str: ...
+    @property
+    def path(self) -> str: ...
+    def bounds(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]: ...
+    def read_chunk(self, max_points: int) -> dict[str, Any] | None: ...
+    def close(self) -> None: ...

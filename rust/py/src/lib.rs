@@ -11,6 +11,7 @@ mod errors;
 mod kd_order;
 mod s3dis;
 mod sampling;
+mod scenes;
 mod store;
 mod threads;
 
@@ -25,6 +26,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     kd_order::register(m)?;
     s3dis::register(m)?;
     sampling::register(m)?;
+    scenes::register(m)?;
     store::register(m)?;
     threads::register(m)?;
     Ok(())

@@ -29,7 +29,7 @@ fn report_rows(report: Vec<ReportEntry>) -> Report {
 /// (N, K) rows as a numpy-ready array, reusing the Vec's memory: rows of K
 /// plain values are K values in a row, so the cast moves no data (a room's
 /// xyz and colours, 15 MB a million points, used to be copied here).
-fn rows<T: numpy::Element + bytemuck::Pod, const K: usize>(values: Vec<[T; K]>) -> Array2<T> {
+pub(crate) fn rows<T: numpy::Element + bytemuck::Pod, const K: usize>(values: Vec<[T; K]>) -> Array2<T> {
     let n = values.len();
     let flat = bytemuck::allocation::try_cast_vec::<[T; K], T>(values)
         .unwrap_or_else(|(_, values)| values.into_iter().flatten().collect());

@@ -11,6 +11,7 @@
 //! memory streams.
 
 use std::path::{Path, PathBuf};
+use std::sync::mpsc;
 
 use super::{byte_error, SceneChunk};
 use crate::error::{Error, Result};
@@ -40,10 +41,72 @@ struct Decisions {
     labelled: bool,
 }
 
+/// The `las` crate's reader is not `Send` (its point reader is a boxed trait
+/// object without the bound), so it lives on a thread of its own that decodes
+/// the chunks asked for; the stream itself can then move between threads (a
+/// Python object must be able to), and decoding the next chunk never blocks
+/// on anything but the file.
+struct DecodeThread {
+    requests: Option<mpsc::Sender<u64>>,
+    replies: mpsc::Receiver<las::Result<las::PointData>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl DecodeThread {
+    fn start(path: &Path) -> Result<(DecodeThread, las::Header)> {
+        let (request_tx, request_rx) = mpsc::channel::<u64>();
+        let (reply_tx, reply_rx) = mpsc::channel();
+        let (header_tx, header_rx) = mpsc::channel();
+        let owned = path.to_path_buf();
+        let thread = std::thread::Builder::new()
+            .name("las-reader".into())
+            .spawn(move || {
+                let mut reader = match las::Reader::from_path(&owned) {
+                    Ok(reader) => reader,
+                    Err(e) => {
+                        let _ = header_tx.send(Err(e));
+                        return;
+                    }
+                };
+                if header_tx.send(Ok(reader.header().clone())).is_err() {
+                    return;
+                }
+                while let Ok(n) = request_rx.recv() {
+                    if reply_tx.send(reader.read_points(n)).is_err() {
+                        return;
+                    }
+                }
+            })
+            .map_err(|e| Error::io(path, e))?;
+        let header = header_rx
+            .recv()
+            .map_err(|_| Error::invalid(format!("{}: the LAS reader's thread stopped before reading the header", path.display())))?
+            .map_err(|e| las_error(path, e))?;
+        Ok((DecodeThread { requests: Some(request_tx), replies: reply_rx, thread: Some(thread) }, header))
+    }
+
+    fn read_points(&self, path: &Path, n: u64) -> Result<las::Result<las::PointData>> {
+        let stopped = || Error::invalid(format!("{}: the LAS reader's thread stopped", path.display()));
+        self.requests.as_ref().ok_or_else(stopped)?.send(n).map_err(|_| stopped())?;
+        self.replies.recv().map_err(|_| stopped())
+    }
+}
+
+impl Drop for DecodeThread {
+    fn drop(&mut self) {
+        // Closing the request channel ends the thread's loop.
+        self.requests.take();
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
 /// A LAS/LAZ file's points, read a chunk at a time.
 pub struct LasStream {
     path: PathBuf,
-    reader: las::Reader,
+    decoder: DecodeThread,
+    header: las::Header,
     total: u64,
     read: u64,
     decisions: Option<Decisions>,
@@ -53,8 +116,7 @@ impl LasStream {
     /// Opens `path` and reads its header; a header announcing more points
     /// than an uncompressed file holds is a truncated file, refused here.
     pub fn open(path: &Path) -> Result<LasStream> {
-        let reader = las::Reader::from_path(path).map_err(|e| las_error(path, e))?;
-        let header = reader.header();
+        let (decoder, header) = DecodeThread::start(path)?;
         let total = header.number_of_points();
         let format = header.point_format();
         if !format.is_compressed {
@@ -74,7 +136,7 @@ impl LasStream {
                 ));
             }
         }
-        Ok(LasStream { path: path.to_path_buf(), reader, total, read: 0, decisions: None })
+        Ok(LasStream { path: path.to_path_buf(), decoder, header, total, read: 0, decisions: None })
     }
 
     /// Points in the file, as the header says.
@@ -87,12 +149,12 @@ impl LasStream {
     }
 
     pub fn header(&self) -> &las::Header {
-        self.reader.header()
+        &self.header
     }
 
     /// The header's bounds: (minimum, maximum) corners in float64.
     pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
-        let b = self.reader.header().bounds();
+        let b = self.header.bounds();
         ([b.min.x, b.min.y, b.min.z], [b.max.x, b.max.y, b.max.z])
     }
 
@@ -103,12 +165,12 @@ impl LasStream {
             return Ok(None);
         }
         let n = (self.total - self.read).min(max_points.max(1) as u64);
-        let record = u64::from(self.reader.header().point_format().len());
+        let record = u64::from(self.header.point_format().len());
         memory::check_request::<u8>(usize::try_from(n * record).unwrap_or(usize::MAX), || {
             format!("{n} points of {}", self.path.display())
         })?;
         let first = self.read;
-        let data = self.reader.read_points(n).map_err(|e| match las_error(&self.path, e) {
+        let data = self.decoder.read_points(&self.path, n)?.map_err(|e| match las_error(&self.path, e) {
             Error::Format { path, line, message } => Error::Format {
                 path,
                 line,
@@ -197,7 +259,12 @@ pub fn write_las_with_labels(input: &Path, output: &Path, labels: &[u8], chunk_p
             las::Error::Io(e) => e,
             other => std::io::Error::other(other.to_string()),
         };
-        let mut writer = las::Writer::new(file, header.clone()).map_err(to_io)?;
+        // The writer's Drop closes it and panics if that fails, which it does
+        // after any error (the header's counts refuse the points): it is only
+        // dropped once closed, and leaked on an error path (its temporary
+        // file is removed by write_via_temporary).
+        let mut writer = std::mem::ManuallyDrop::new(las::Writer::new(file, header.clone()).map_err(to_io)?);
+        let mut copy = || -> std::io::Result<()> {
         let mut done = 0usize;
         while (done as u64) < total {
             let n = (total - done as u64).min(chunk_points.max(1) as u64);
@@ -218,8 +285,10 @@ pub fn write_las_with_labels(input: &Path, output: &Path, labels: &[u8], chunk_p
             writer.write_points(&relabelled).map_err(to_io)?;
             done += data.len();
         }
-        writer.close().map_err(to_io)?;
-        let mut file = writer.into_inner().map_err(to_io)?;
+        writer.close().map_err(to_io)
+        };
+        copy()?;
+        let mut file = std::mem::ManuallyDrop::into_inner(writer).into_inner().map_err(to_io)?;
         std::io::Write::flush(&mut file)
     })
 }

@@ -526,6 +526,12 @@ impl PlyStream {
             let line_number = self.position;
             self.position += 1;
             let mut tokens = line.split(|b| b.is_ascii_whitespace()).filter(|t| !t.is_empty());
+            // A row cut short at the end of the file is a truncated file.
+            if !line.ends_with(b"\n") && line.split(|b| b.is_ascii_whitespace()).filter(|t| !t.is_empty()).count() < properties.len() {
+                self.buffer = line;
+                self.position = line_number;
+                return Err(self.ends_early("vertex", first_row + row as u64, self.vertex.count));
+            }
             let bad = |what: String| Error::Format { path: self.path.clone(), line: line_number, message: what };
             for (index, property) in properties.iter().enumerate() {
                 let mut next = |what: &str| -> Result<f64> {
