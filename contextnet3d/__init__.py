@@ -16,6 +16,7 @@ from contextnet3d._native import (
     sample_surface,
     set_num_threads,
 )
+from contextnet3d.scenes import Scene, SceneReader, read_scene, write_las_with_labels, write_ply
 
 try:
     # One place: the workspace version in Cargo.toml, which maturin writes into
@@ -33,4 +34,9 @@ __all__ = [
     "resample",
     "sample_surface",
     "set_num_threads",
+    "Scene",
+    "SceneReader",
+    "read_scene",
+    "write_las_with_labels",
+    "write_ply",
 ]
