@@ -1,9 +1,9 @@
-//! Times `room_blocks` on a synthetic 1 M-point room (12 x 9 x 3 m, mm grid,
+//! Times `grid_blocks` on a synthetic 1 M-point room (12 x 9 x 3 m, mm grid,
 //! random order) and prints a checksum of the output, so a change can be
 //! checked to keep results bit-identical.
 //!
 //!     cargo run --release -p contextnet3d-core --example blocks_profile [points] [repeats] [threads]
-use contextnet3d_core::s3dis::blocks::{room_blocks, BlockOptions, BlockPlan, Blocks, Features, Sampling};
+use contextnet3d_core::blocks::{grid_blocks, BlockOptions, BlockPlan, Blocks, Features, Sampling};
 use rand::{Rng, SeedableRng};
 
 fn fnv(hash: &mut u64, bytes: &[u8]) {
@@ -29,7 +29,7 @@ fn main() {
     let mut hash = 0xcbf2_9ce4_8422_2325u64;
     for (sampling, features) in [(Sampling::PointNet, Features::PointNet), (Sampling::NoReplacement, Features::Centered)] {
         let options = BlockOptions { stride: 0.5, sampling, features, ..Default::default() };
-        let b = room_blocks(&xyz, &rgb, &label, &options).unwrap();
+        let b = grid_blocks(&xyz, &rgb, &label, &options).unwrap();
         for f in &b.features {
             fnv(&mut hash, &f.to_le_bytes());
         }
@@ -55,17 +55,17 @@ fn main() {
         let t = std::time::Instant::now();
         let plan = BlockPlan::new(&xyz, &rgb, &label, &options).unwrap();
         plans.push(t.elapsed().as_secs_f64() * 1e3);
-        let out = output.get_or_insert_with(|| room_blocks(&xyz, &rgb, &label, &options).unwrap());
+        let out = output.get_or_insert_with(|| grid_blocks(&xyz, &rgb, &label, &options).unwrap());
         let t = std::time::Instant::now();
         plan.fill(&mut out.features, &mut out.labels, &mut out.indices).unwrap();
         fills.push(t.elapsed().as_secs_f64() * 1e3);
         let t = std::time::Instant::now();
-        let b = room_blocks(&xyz, &rgb, &label, &options).unwrap();
+        let b = grid_blocks(&xyz, &rgb, &label, &options).unwrap();
         std::hint::black_box(&b);
         drop(b);
         wholes.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    for (name, mut times) in [("bucketing (BlockPlan::new)", plans), ("sampling (fill, output reused)", fills), ("room_blocks, fresh output", wholes)] {
+    for (name, mut times) in [("bucketing (BlockPlan::new)", plans), ("sampling (fill, output reused)", fills), ("grid_blocks, fresh output", wholes)] {
         times.sort_by(f64::total_cmp);
         if !times.is_empty() {
             println!("{name}: {repeats} run(s), best {:.1} ms, median {:.1} ms", times[0], times[times.len() / 2]);

@@ -5,6 +5,7 @@
 //! Every parallel kernel runs on the pool of [`parallel`], so one setting
 //! (`set_num_threads` or `CONTEXTNET3D_NUM_THREADS`) governs them all.
 
+pub mod blocks;
 pub mod error;
 pub mod kd_order;
 pub mod memory;

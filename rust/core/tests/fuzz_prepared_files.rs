@@ -16,7 +16,8 @@ use std::sync::OnceLock;
 
 use contextnet3d_core::s3dis::prepare::{self, RoomSource};
 use contextnet3d_core::s3dis::store;
-use contextnet3d_core::s3dis::{room_blocks, BlockOptions, Features, Room, Sampling};
+use contextnet3d_core::blocks::{grid_blocks, BlockOptions, Features, Sampling};
+use contextnet3d_core::s3dis::Room;
 use contextnet3d_core::Error;
 use proptest::prelude::*;
 
@@ -50,7 +51,7 @@ fn samples() -> &'static Samples {
             features: Features::PointNet,
             seed: 0,
         };
-        let blocks = room_blocks(&room.xyz, &room.rgb, &room.label, &options).unwrap();
+        let blocks = grid_blocks(&room.xyz, &room.rgb, &room.label, &options).unwrap();
         let dir = std::env::temp_dir().join(format!("c3d-fuzz-{}", std::process::id()));
         let (shard_path, room_path) = (dir.join("a.blocks"), dir.join("a.room"));
         let inputs = vec!["wall_1.txt\t100\t5".to_string()];

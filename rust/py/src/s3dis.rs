@@ -5,8 +5,8 @@ use std::borrow::Cow;
 use std::path::PathBuf;
 
 use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone, RoomSource};
-use contextnet3d_core::s3dis::blocks::BlockPlan;
-use contextnet3d_core::s3dis::{self, BadLinePolicy, BlockOptions, RandomBlockOptions, RandomBlockSampler, ReportEntry, Room, SourceFile};
+use contextnet3d_core::blocks::{self, BlockOptions, BlockPlan, RandomBlockOptions, RandomBlockSampler};
+use contextnet3d_core::s3dis::{self, BadLinePolicy, ReportEntry, Room, SourceFile};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -147,7 +147,7 @@ where
     // Through numpy.zeros, so that an output too large for memory is numpy's
     // MemoryError naming the shape, not a panic.
     let numpy = py.import("numpy")?;
-    let features = numpy.call_method1("zeros", ((blocks, num_point, s3dis::blocks::CHANNELS), "float32"))?.downcast_into::<PyArray3<f32>>()?;
+    let features = numpy.call_method1("zeros", ((blocks, num_point, blocks::CHANNELS), "float32"))?.downcast_into::<PyArray3<f32>>()?;
     let labels = numpy.call_method1("zeros", ((blocks, num_point), "uint8"))?.downcast_into::<PyArray2<u8>>()?;
     let indices = numpy.call_method1("zeros", ((blocks, num_point), "int64"))?.downcast_into::<PyArray2<i64>>()?;
     let (origins, counts) = {
@@ -237,7 +237,7 @@ fn random_blocks<'py>(
     options.validate().into_py_result()?;
     let room = RoomArrays::new(xyz, rgb, label)?;
     let (points, colours, labels) = room.views()?;
-    numpy_blocks(py, count, num_point, |f, l, i| s3dis::random_blocks::random_blocks_into(&points, colours, labels, &options, f, l, i))
+    numpy_blocks(py, count, num_point, |f, l, i| blocks::random::random_blocks_into(&points, colours, labels, &options, f, l, i))
 }
 }
 

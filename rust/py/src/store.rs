@@ -9,7 +9,7 @@ use contextnet3d_core::s3dis::output_lock::LockedOutput;
 use contextnet3d_core::s3dis::prepare::{self, RoomSource};
 use contextnet3d_core::s3dis::run_arguments::{self, Naming};
 use contextnet3d_core::s3dis::store::{self, Header};
-use contextnet3d_core::s3dis::{Features, Sampling};
+use contextnet3d_core::blocks::{Features, Sampling};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -150,7 +150,7 @@ fn check_disk(py: Python<'_>, rooms: Vec<SourceTuple>, out: PathBuf, split: Opti
         rooms.into_iter().map(|(area, name, path, cached)| RoomSource { area, name, path, cached }).collect();
     let options = split
         .map(|(block_size, stride, num_point, min_points)| {
-            let options = contextnet3d_core::s3dis::BlockOptions {
+            let options = contextnet3d_core::blocks::BlockOptions {
                 block_size,
                 stride,
                 num_point,

@@ -8,7 +8,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 use contextnet3d_core::s3dis::output_lock::LockedOutput;
 use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone, RoomSource, Summary};
 use contextnet3d_core::s3dis::run_arguments::{self, Naming};
-use contextnet3d_core::s3dis::{Action, BadLinePolicy, BlockOptions};
+use contextnet3d_core::blocks::BlockOptions;
+use contextnet3d_core::s3dis::{Action, BadLinePolicy};
 use contextnet3d_core::{parallel, Error, Result};
 
 use crate::{exit, progress};

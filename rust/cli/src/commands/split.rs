@@ -7,7 +7,8 @@ use std::time::Instant;
 
 use clap::ValueEnum;
 use contextnet3d_core::s3dis::run_arguments::{self, Naming};
-use contextnet3d_core::s3dis::{manifest, prepare, Features, Sampling};
+use contextnet3d_core::blocks::{Features, Sampling};
+use contextnet3d_core::s3dis::{manifest, prepare};
 use contextnet3d_core::Result;
 
 use super::{finish, for_each_room, RoomSelection};

@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::blocks::{BlockOptions, Blocks, CHANNELS};
+use crate::blocks::{BlockOptions, Blocks, CHANNELS};
 use super::inputs;
 use super::output_lock::LockedOutput;
 use super::{CLASSES, CLUTTER};

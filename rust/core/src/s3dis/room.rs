@@ -5,7 +5,7 @@ use std::str::FromStr;
 
 use rayon::prelude::*;
 
-use super::blocks::{BlockOptions, BlockPlan, Blocks};
+use crate::blocks::{BlockOptions, BlockPlan, Blocks};
 use super::parse::{self, Point, Repair};
 use super::{CLASSES, CLUTTER};
 use crate::error::{Error, Result};
@@ -703,7 +703,7 @@ mod tests {
         assert_eq!((path, line), (room.annotation("table_1.txt"), 3));
         assert!(message.contains("along x") && message.contains("metres"), "{message}");
         // The raw arrays' split names the point by index instead.
-        let error = super::super::room_blocks(&loaded.xyz, &loaded.rgb, &loaded.label, &options).unwrap_err();
+        let error = crate::blocks::grid_blocks(&loaded.xyz, &loaded.rgb, &loaded.label, &options).unwrap_err();
         assert!(matches!(&error, Error::InvalidInput(m) if m.contains("index 1")), "{error}");
     }
 

@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use super::blocks::{BlockOptions, CHANNELS};
+use crate::blocks::{BlockOptions, CHANNELS};
 use super::prepare::{self, RoomSource};
 use super::{inputs, store};
 use crate::error::{Error, Result};
@@ -71,8 +71,8 @@ pub fn block_options(
     num_point: i128,
     min_points: i128,
     seed: i128,
-    sampling: super::Sampling,
-    features: super::Features,
+    sampling: crate::blocks::Sampling,
+    features: crate::blocks::Features,
 ) -> Result<BlockOptions> {
     for (key, value) in [("block_size", block_size), ("stride", stride)] {
         if !(value.is_finite() && value > 0.0) {
@@ -213,7 +213,7 @@ pub fn check_disk(rooms: &[RoomSource], out: &Path, options: Option<&BlockOption
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::s3dis::{Features, Sampling};
+    use crate::blocks::{Features, Sampling};
 
     fn options(block: f64, stride: f64, num_point: i128, min_points: i128, seed: i128) -> Result<BlockOptions> {
         block_options(Naming::Flags, block, stride, num_point, min_points, seed, Sampling::NoReplacement, Features::PointNet)

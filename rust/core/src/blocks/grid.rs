@@ -1,4 +1,4 @@
-//! Cutting a room into fixed-size training blocks (PointNet's `room2blocks`).
+//! Cutting a scene into fixed-size training blocks (PointNet's `room2blocks`).
 //!
 //! The grid, membership and dropping rules are PointNet's (see
 //! docs/reference-semantics.md); the split is one pass of bucketing: every
@@ -12,11 +12,11 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::parallel;
-use super::block_features::{check_output, par_block_rows, room_extent, BlockSampling, BlockWriter, Record};
+use super::features::{check_output, par_block_rows, scene_extent, BlockSampling, BlockWriter, Record};
 
-pub use super::block_features::{Features, Sampling, CHANNELS};
+pub use super::features::{Features, Sampling, CHANNELS};
 
-/// Parameters of [`room_blocks`]; the defaults are PointNet's training ones.
+/// Parameters of [`grid_blocks`]; the defaults are PointNet's training ones.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BlockOptions {
     pub block_size: f64,
@@ -64,7 +64,7 @@ impl BlockOptions {
     }
 }
 
-/// The blocks of a room. `B` blocks of `num_point` points each, row-major.
+/// The blocks of a scene. `B` blocks of `num_point` points each, row-major.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Blocks {
     pub num_point: usize,
@@ -72,9 +72,9 @@ pub struct Blocks {
     pub features: Vec<f32>,
     /// (B, num_point) class labels.
     pub labels: Vec<u8>,
-    /// (B, num_point) indices into the room's points.
+    /// (B, num_point) indices into the scene's points.
     pub indices: Vec<i64>,
-    /// (B,) block origins (x0, y0) in the room's shifted frame.
+    /// (B,) block origins (x0, y0) in the scene's shifted frame.
     pub origins: Vec<[f64; 2]>,
     /// (B,) points inside each block before sampling.
     pub counts: Vec<i64>,
@@ -91,8 +91,8 @@ impl Blocks {
 }
 
 /// The most blocks along one axis. Cell ids `i * ny + j` then fit 62 bits,
-/// and a room this large is a unit mistake (kilometres of millimetre
-/// blocks), not a room.
+/// and a scene this large is a unit mistake (kilometres of millimetre
+/// blocks), not a scene.
 pub const MAX_BLOCKS_PER_AXIS: usize = 1 << 31;
 
 /// Memberships (a point in a block) a split may hold: 4 bytes each, and the
@@ -100,7 +100,7 @@ pub const MAX_BLOCKS_PER_AXIS: usize = 1 << 31;
 pub const MAX_MEMBERSHIPS: u64 = 1 << 32;
 
 /// Blocks per axis: PointNet's `ceil((limit - block) / stride) + 1`, at least 1
-/// (PointNet's formula gives 0 for a room narrower than `block - stride`);
+/// (PointNet's formula gives 0 for a scene narrower than `block - stride`);
 /// `None` where that is not a count of at most [`MAX_BLOCKS_PER_AXIS`]
 /// (an infinite, NaN or absurd extent).
 pub fn blocks_per_axis(limit: f64, block_size: f64, stride: f64) -> Option<usize> {
@@ -139,8 +139,8 @@ pub fn block_seed(seed: u64, cell: usize) -> u64 {
 }
 
 /// A point's x and y as the block rule compares them, in float64: the
-/// float32 room coordinates widened, or float64 ones kept from the parse
-/// ([`Room::xy64`](super::Room::xy64), PointNet's own values).
+/// float32 scene coordinates widened, or float64 ones kept from the parse
+/// ([`crate::s3dis::Room::xy64`](crate::s3dis::Room::xy64), PointNet's own values).
 pub trait Planar: Sync {
     fn xy(&self) -> [f64; 2];
 }
@@ -159,28 +159,28 @@ impl Planar for [f64; 2] {
     }
 }
 
-/// Where a room's point came from (file and 1-based line), for errors that
+/// Where a scene's point came from (file and 1-based line), for errors that
 /// concern one point; `None` where the points have no files (arrays).
 pub type Locate<'l> = &'l (dyn Fn(usize) -> Option<(std::path::PathBuf, u64)> + Sync);
 
-/// Cuts a room (xyz shifted to the origin) into blocks, membership decided on
-/// the float32 `xyz` (see [`Room::blocks`](super::Room::blocks) for PointNet's
+/// Cuts a scene (xyz shifted to the origin) into blocks, membership decided on
+/// the float32 `xyz` (see [`crate::s3dis::Room::blocks`](crate::s3dis::Room::blocks) for PointNet's
 /// float64 membership).
-pub fn room_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &BlockOptions) -> Result<Blocks> {
+pub fn grid_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &BlockOptions) -> Result<Blocks> {
     BlockPlan::new(xyz, rgb, label, options)?.into_blocks()
 }
 
-/// A room's blocks, found but not yet sampled: the kept grid cells and their
+/// A scene's blocks, found but not yet sampled: the kept grid cells and their
 /// members. The split is in two steps so that a caller can allocate the
 /// output once the number of blocks is known: the Python extension has numpy
 /// allocate it, and numpy asks the kernel for huge pages, where faulting in
-/// 58 MB of fresh 4 KiB pages cost a quarter of the split of a 1 M-point room.
+/// 58 MB of fresh 4 KiB pages cost a quarter of the split of a 1 M-point scene.
 pub struct BlockPlan<'a> {
     xyz: &'a [[f32; 3]],
     rgb: &'a [[u8; 3]],
     label: &'a [u8],
     options: BlockOptions,
-    /// The room's float32 maxima, by which the last three channels are
+    /// The scene's float32 maxima, by which the last three channels are
     /// normalised (the grid's extent may be the float64 one).
     maxima: [f64; 3],
     buckets: Buckets,
@@ -191,8 +191,8 @@ pub struct BlockPlan<'a> {
 
 /// The members of the kept blocks, in one of two layouts.
 enum Buckets {
-    /// The counting sort over a dense grid (rooms whose grid has no more
-    /// cells than a fraction of their points, i.e. every real room): every
+    /// The counting sort over a dense grid (scenes whose grid has no more
+    /// cells than a fraction of their points, i.e. every real scene): every
     /// chunk's members, one region each (see [`ChunkMembers`]).
     Dense { members: Vec<u32>, chunk_lists: Vec<ChunkMembers> },
     /// A sort of the (cell, point) memberships, for grids with far more
@@ -203,10 +203,10 @@ enum Buckets {
 }
 
 impl<'a> BlockPlan<'a> {
-    /// Buckets the points of a room (xyz shifted to the origin) by block,
+    /// Buckets the points of a scene (xyz shifted to the origin) by block,
     /// membership decided on the float32 coordinates.
     pub fn new(xyz: &'a [[f32; 3]], rgb: &'a [[u8; 3]], label: &'a [u8], options: &BlockOptions) -> Result<Self> {
-        let maxima = room_extent(xyz, rgb, label)?;
+        let maxima = scene_extent(xyz, rgb, label)?;
         Self::build(xyz, rgb, label, options, maxima, xyz, [maxima[0], maxima[1]], &|_| None, Layout::Auto)
     }
 
@@ -221,7 +221,7 @@ impl<'a> BlockPlan<'a> {
         options: &BlockOptions,
         locate: Locate<'_>,
     ) -> Result<Self> {
-        let maxima = room_extent(xyz, rgb, label)?;
+        let maxima = scene_extent(xyz, rgb, label)?;
         if coordinates.len() != xyz.len() {
             return Err(Error::invalid(format!(
                 "{} membership coordinates for {} points; pass one (x, y) per point",
@@ -306,7 +306,7 @@ impl<'a> BlockPlan<'a> {
         self.kept.is_empty()
     }
 
-    /// (B,) block origins (x0, y0) in the room's shifted frame.
+    /// (B,) block origins (x0, y0) in the scene's shifted frame.
     pub fn origins(&self) -> &[[f64; 2]] {
         &self.origins
     }
@@ -316,7 +316,7 @@ impl<'a> BlockPlan<'a> {
         self.kept.iter().map(|&(_, n)| n as i64).collect()
     }
 
-    /// Block `b`'s members (room indices, increasing), into `inside`.
+    /// Block `b`'s members (scene indices, increasing), into `inside`.
     fn members_into(&self, b: usize, inside: &mut Vec<u32>) {
         let (cell, n) = self.kept[b];
         inside.clear();
@@ -420,7 +420,7 @@ fn grid_too_large<P: Planar>(coordinates: &[P], axis: usize, limit: f64, options
     let farthest = coordinates.iter().position(|p| p.xy()[axis] == limit).unwrap_or(0);
     let blocks = (limit - options.block_size) / options.stride + 1.0;
     let message = format!(
-        "this point lies {limit:e} m from the room's minimum corner along {name}: {} m blocks every {} m would need \
+        "this point lies {limit:e} m from the scene's minimum corner along {name}: {} m blocks every {} m would need \
          {blocks:.3e} blocks along {name} (at most {MAX_BLOCKS_PER_AXIS}); is the file in metres? Repair or remove the point",
         options.block_size, options.stride
     );
@@ -449,7 +449,7 @@ fn dense_buckets<P: Planar>(
     //
     // The chunks' members share one buffer, allocated between the passes
     // once the totals are known: glibc hands a large freed block out again
-    // (to the next room), where it returned sixteen chunk-sized ones to the
+    // (to the next scene), where it returned sixteen chunk-sized ones to the
     // kernel, and fresh memory costs a page fault per 4 KiB, which was a
     // third of the time of this split (1 M points: 3600 faults a call, now
     // about 450 after the first).
@@ -457,7 +457,7 @@ fn dense_buckets<P: Planar>(
         parallel::install(|| coordinates.par_chunks(chunk_len).map(|chunk| grid.count_chunk(chunk)).collect())?;
     // Each chunk's runs, then one spare slot that takes the fast path's
     // writes for the cells a point is not in, whose cursors do not move.
-    // Zeroed in parallel (16 MB for a 1 M-point room): a recycled block is
+    // Zeroed in parallel (16 MB for a 1 M-point scene): a recycled block is
     // not fresh memory, so `vec![0; len]` would memset it on one thread.
     let len: usize = counted.iter().map(|&(_, _, total)| total as usize + 1).sum();
     if len as u64 > MAX_MEMBERSHIPS {
@@ -501,7 +501,7 @@ fn dense_buckets<P: Planar>(
 
 fn too_many_memberships(memberships: u64, options: &BlockOptions) -> Error {
     Error::invalid(format!(
-        "{} m blocks every {} m put the room's points in {memberships} blocks in all (at most {MAX_MEMBERSHIPS}); \
+        "{} m blocks every {} m put the scene's points in {memberships} blocks in all (at most {MAX_MEMBERSHIPS}); \
          use a stride nearer the block size",
         options.block_size, options.stride
     ))
@@ -612,7 +612,7 @@ impl AxisRule {
     }
 }
 
-/// The grid of a room's blocks and the cells (blocks) each point is in, with
+/// The grid of a scene's blocks and the cells (blocks) each point is in, with
 /// the two passes of the counting sort of one chunk's memberships.
 ///
 /// A point in one or two cells along each axis (all but the few on a
@@ -636,7 +636,7 @@ impl CellGrid {
     const SLOW: u32 = u32::MAX;
 
     /// The grid of `nx` x `ny` cells (each at most 65535, the packing's
-    /// limit: see `unpack`) over a room whose largest x, y are `limit`.
+    /// limit: see `unpack`) over a scene whose largest x, y are `limit`.
     fn new(options: &BlockOptions, [nx, ny]: [usize; 2], limit: [f64; 2]) -> Self {
         let (block_size, stride) = (options.block_size, options.stride);
         debug_assert!(nx <= usize::from(u16::MAX) && ny <= usize::from(u16::MAX));
@@ -874,7 +874,7 @@ mod tests {
     }
 
     /// A plan with the bucketing forced, membership on the float32 xyz. The
-    /// maxima are taken here, not by `room_extent`, which refuses negative
+    /// maxima are taken here, not by `scene_extent`, which refuses negative
     /// coordinates: the bucketing itself must still leave points outside
     /// every block out.
     fn forced<'a>(xyz: &'a [[f32; 3]], rgb: &'a [[u8; 3]], label: &'a [u8], options: &BlockOptions, layout: Layout) -> BlockPlan<'a> {
@@ -905,7 +905,7 @@ mod tests {
         let (xyz, rgb, label) = grid_room();
         for (size, stride) in [(1.0, 1.0), (1.0, 0.5), (0.7, 0.3)] {
             let options = BlockOptions { block_size: size, stride, min_points: 1, num_point: 64, ..Default::default() };
-            let blocks = room_blocks(&xyz, &rgb, &label, &options).unwrap();
+            let blocks = grid_blocks(&xyz, &rgb, &label, &options).unwrap();
             let nx = blocks_per_axis(3.0, size, stride).unwrap();
             let ny = blocks_per_axis(2.2, size, stride).unwrap();
             let mut b = 0;
@@ -932,9 +932,9 @@ mod tests {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let (lattice, _, _) = grid_room();
-        // Rooms for the paths of the bucketing: points on boundaries of up to
+        // Scenes for the paths of the bucketing: points on boundaries of up to
         // four blocks per axis, random points in several chunks, some outside
-        // every block (negative coordinates), and rooms one block deep or wide
+        // every block (negative coordinates), and scenes one block deep or wide
         // (ny or nx = 1).
         let random: Vec<[f32; 3]> = (0..5000).map(|_| [rng.random_range(-0.3..4.0f32), rng.random_range(-0.2..3.0f32), 1.0]).collect();
         let narrow: Vec<[f32; 3]> = lattice.iter().map(|p| [p[0], p[1] * 0.1, p[2]]).collect();
@@ -970,10 +970,10 @@ mod tests {
     fn small_blocks_are_dropped_and_results_are_seeded() {
         let (xyz, rgb, label) = grid_room();
         let options = BlockOptions { min_points: 300, stride: 0.5, ..Default::default() };
-        let blocks = room_blocks(&xyz, &rgb, &label, &options).unwrap();
+        let blocks = grid_blocks(&xyz, &rgb, &label, &options).unwrap();
         assert!(!blocks.is_empty() && blocks.counts.iter().all(|&c| c >= 300));
-        assert_eq!(blocks, room_blocks(&xyz, &rgb, &label, &options).unwrap());
-        let other = room_blocks(&xyz, &rgb, &label, &BlockOptions { seed: 1, ..options }).unwrap();
+        assert_eq!(blocks, grid_blocks(&xyz, &rgb, &label, &options).unwrap());
+        let other = grid_blocks(&xyz, &rgb, &label, &BlockOptions { seed: 1, ..options }).unwrap();
         assert_ne!(blocks.indices, other.indices);
     }
 
@@ -982,7 +982,7 @@ mod tests {
         let (xyz, rgb, label) = grid_room();
         for features in [Features::PointNet, Features::Centered] {
             let options = BlockOptions { features, num_point: 128, ..Default::default() };
-            let blocks = room_blocks(&xyz, &rgb, &label, &options).unwrap();
+            let blocks = grid_blocks(&xyz, &rgb, &label, &options).unwrap();
             for b in 0..blocks.len() {
                 let rows = &blocks.indices[b * 128..(b + 1) * 128];
                 let min_x = rows.iter().map(|&i| f64::from(xyz[i as usize][0])).fold(f64::INFINITY, f64::min);
@@ -1041,7 +1041,7 @@ mod tests {
     fn a_plan_fills_caller_buffers_of_the_right_size_only() {
         let (xyz, rgb, label) = grid_room();
         let options = BlockOptions { stride: 0.5, num_point: 32, ..Default::default() };
-        let whole = room_blocks(&xyz, &rgb, &label, &options).unwrap();
+        let whole = grid_blocks(&xyz, &rgb, &label, &options).unwrap();
         let plan = BlockPlan::new(&xyz, &rgb, &label, &options).unwrap();
         assert_eq!((plan.len(), plan.origins(), plan.counts()), (whole.len(), &whole.origins[..], whole.counts.clone()));
         let rows = plan.len() * 32;
@@ -1102,7 +1102,7 @@ mod tests {
         let xyz = vec![[0.0f32, 0.0, 0.0], [1e38, 1.0, 2.0], [0.5, 0.5, 0.5]];
         let (rgb, label) = (vec![[0; 3]; 3], vec![0; 3]);
         let options = BlockOptions { min_points: 1, ..Default::default() };
-        let error = room_blocks(&xyz, &rgb, &label, &options).unwrap_err().to_string();
+        let error = grid_blocks(&xyz, &rgb, &label, &options).unwrap_err().to_string();
         assert!(error.contains("index 1") && error.contains("along x"), "{error}");
         assert_eq!(blocks_per_axis(1e38, 1.0, 1.0), None);
         assert_eq!(blocks_per_axis(f64::NAN, 1.0, 1.0), None);
@@ -1112,7 +1112,7 @@ mod tests {
         // Blocks far wider than the stride put every point in ~1e10 blocks.
         let xyz = vec![[0.0f32, 0.0, 0.0], [15.0, 15.0, 0.0], [30.0, 30.0, 0.0]];
         let wide = BlockOptions { block_size: 10.0, stride: 1e-4, min_points: 1, ..Default::default() };
-        let error = room_blocks(&xyz, &[[0; 3]; 3], &[0; 3], &wide).unwrap_err().to_string();
+        let error = grid_blocks(&xyz, &[[0; 3]; 3], &[0; 3], &wide).unwrap_err().to_string();
         assert!(error.contains("stride nearer the block size"), "{error}");
     }
 
@@ -1126,7 +1126,7 @@ mod tests {
         assert_eq!(xyz[1][0], 1.0);
         let (rgb, label) = (vec![[0; 3]; 5], vec![0; 5]);
         let options = BlockOptions { min_points: 1, num_point: 4, ..Default::default() };
-        let by_f32 = room_blocks(&xyz, &rgb, &label, &options).unwrap();
+        let by_f32 = grid_blocks(&xyz, &rgb, &label, &options).unwrap();
         let by_f64 = BlockPlan::with_coordinates(&xyz, &coordinates, &rgb, &label, &options, &|_| None).unwrap().into_blocks().unwrap();
         assert_eq!(by_f32.counts, vec![3, 3]);
         assert_eq!(by_f64.counts, vec![2, 3]);
@@ -1142,8 +1142,8 @@ mod tests {
     #[test]
     fn bad_options_and_mismatched_arrays_are_refused() {
         let (xyz, rgb, label) = grid_room();
-        assert!(room_blocks(&xyz, &rgb, &label, &BlockOptions { stride: 0.0, ..Default::default() }).is_err());
-        assert!(room_blocks(&xyz, &rgb[1..], &label, &BlockOptions::default()).is_err());
+        assert!(grid_blocks(&xyz, &rgb, &label, &BlockOptions { stride: 0.0, ..Default::default() }).is_err());
+        assert!(grid_blocks(&xyz, &rgb[1..], &label, &BlockOptions::default()).is_err());
         assert!("sideways".parse::<Features>().is_err());
     }
 }

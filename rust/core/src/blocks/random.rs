@@ -1,7 +1,7 @@
 //! Blocks at random places, for training: a fresh set of crops every epoch
 //! instead of the same grid.
 //!
-//! Each block is centred on a room point drawn uniformly (so blocks fall
+//! Each block is centred on a scene point drawn uniformly (so blocks fall
 //! where the points are, dense parts more often, as PointNet++ and later
 //! S3DIS loaders crop); membership is the grid's rule, a closed square
 //! `x0 <= x <= x0 + block` in both axes, z unbounded; a draw with fewer than
@@ -13,8 +13,8 @@
 use rand::{Rng, RngCore};
 use rayon::prelude::*;
 
-use super::block_features::{check_output, par_block_rows, room_extent, BlockWriter, CHANNELS};
-use super::blocks::{BlockOptions, Blocks};
+use super::features::{check_output, par_block_rows, scene_extent, BlockWriter, CHANNELS};
+use super::grid::{BlockOptions, Blocks};
 use crate::error::{Error, Result};
 use crate::parallel;
 use crate::random;
@@ -41,7 +41,7 @@ impl RandomBlockOptions {
     }
 }
 
-/// Draws `options.count` blocks of a room (xyz shifted to the origin).
+/// Draws `options.count` blocks of a scene (xyz shifted to the origin).
 pub fn random_blocks(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], options: &RandomBlockOptions) -> Result<Blocks> {
     let rows = options.count * options.block.num_point;
     let mut blocks = Blocks {
@@ -70,18 +70,18 @@ pub fn random_blocks_into(
     options.validate()?;
     check_output(options.count, options.block.num_point, features, labels, indices)?;
     if options.count == 0 {
-        room_extent(xyz, rgb, label)?;
+        scene_extent(xyz, rgb, label)?;
         return Ok((Vec::new(), Vec::new()));
     }
     let sampler = RandomBlockSampler::new(xyz, rgb, label, &options.block, options.attempts)?;
     sampler.draw_into(options.count, options.block.seed, features, labels, indices)
 }
 
-/// A room made ready for drawing random blocks again and again (a fresh set
+/// A scene made ready for drawing random blocks again and again (a fresh set
 /// every epoch): its cell index and sampling records are built once here,
 /// where [`random_blocks`] builds them on every call, and a draw gives
 /// exactly what `random_blocks` gives for the same seed. It owns copies of
-/// the room's arrays (28 bytes a point), so it outlives them.
+/// the scene's arrays (28 bytes a point), so it outlives them.
 pub struct RandomBlockSampler {
     grid: PointGrid,
     writer: BlockWriter,
@@ -92,11 +92,11 @@ pub struct RandomBlockSampler {
 }
 
 impl RandomBlockSampler {
-    /// Indexes a room (xyz shifted to the origin) for blocks of `block`'s
+    /// Indexes a scene (xyz shifted to the origin) for blocks of `block`'s
     /// size, points and sampling (its `stride` and `seed` are not used).
     pub fn new(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], block: &BlockOptions, attempts: usize) -> Result<Self> {
         RandomBlockOptions { count: 0, block: *block, attempts }.validate()?;
-        let maxima = room_extent(xyz, rgb, label)?;
+        let maxima = scene_extent(xyz, rgb, label)?;
         Ok(RandomBlockSampler {
             grid: PointGrid::new(xyz, block.block_size, maxima),
             writer: BlockWriter::new(xyz, rgb, label, maxima, block.block_sampling())?,
@@ -106,7 +106,7 @@ impl RandomBlockSampler {
         })
     }
 
-    /// The number of points of the room.
+    /// The number of points of the scene.
     pub fn len(&self) -> usize {
         self.points
     }
@@ -145,7 +145,7 @@ impl RandomBlockSampler {
             return Ok((Vec::new(), Vec::new()));
         }
         if self.points == 0 {
-            return Err(Error::invalid(format!("cannot draw {count} blocks from a room without points")));
+            return Err(Error::invalid(format!("cannot draw {count} blocks from a scene without points")));
         }
         let (grid, writer, attempts, min_points) = (&self.grid, &self.writer, self.attempts, self.block.min_points);
         let half = self.block.block_size / 2.0;
@@ -180,7 +180,7 @@ impl RandomBlockSampler {
     }
 }
 
-/// The room's points bucketed by square cells half a block wide, so a block's
+/// The scene's points bucketed by square cells half a block wide, so a block's
 /// candidates are the points of the few cells its square touches.
 struct PointGrid {
     inverse_size: f64,
@@ -196,7 +196,7 @@ struct PointGrid {
 }
 
 impl PointGrid {
-    /// Cells per axis are capped so that a huge room with tiny blocks stays
+    /// Cells per axis are capped so that a huge scene with tiny blocks stays
     /// a small table; that only makes cells hold more candidates.
     const MAX_PER_AXIS: usize = 4096;
 
@@ -278,11 +278,11 @@ impl PointGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::s3dis::Features;
+    use crate::blocks::Features;
 
-    /// A 6 x 4 m room on a 2 cm lattice (many points on block edges), in a
+    /// A 6 x 4 m scene on a 2 cm lattice (many points on block edges), in a
     /// shuffled order so index order and space disagree.
-    fn room() -> (Vec<[f32; 3]>, Vec<[u8; 3]>, Vec<u8>) {
+    fn scene() -> (Vec<[f32; 3]>, Vec<[u8; 3]>, Vec<u8>) {
         let mut xyz = Vec::new();
         for i in 0..=300 {
             for j in 0..=200 {
@@ -317,7 +317,7 @@ mod tests {
 
     #[test]
     fn blocks_are_centred_on_room_points_and_hold_exactly_their_square() {
-        let (xyz, rgb, label) = room();
+        let (xyz, rgb, label) = scene();
         for size in [1.0, 0.37, 2.5] {
             let mut opts = options(40, 3);
             opts.block.block_size = size;
@@ -336,7 +336,7 @@ mod tests {
 
     #[test]
     fn results_follow_the_seed_not_the_thread_count() {
-        let (xyz, rgb, label) = room();
+        let (xyz, rgb, label) = scene();
         let opts = options(24, 11);
         let _pool = parallel::RESIZING.lock().unwrap_or_else(|e| e.into_inner());
         parallel::set_num_threads(1).unwrap();
@@ -350,7 +350,7 @@ mod tests {
 
     #[test]
     fn sparse_draws_are_redrawn_and_the_fullest_is_kept_at_the_end() {
-        let (xyz, rgb, label) = room();
+        let (xyz, rgb, label) = scene();
         // No 1 m block holds a million points: every block takes the fullest
         // of its draws, which is at least as full as its first.
         let mut opts = options(8, 5);
@@ -364,7 +364,7 @@ mod tests {
 
     #[test]
     fn features_are_the_grids_channels() {
-        let (xyz, rgb, label) = room();
+        let (xyz, rgb, label) = scene();
         let mut opts = options(6, 2);
         opts.block.features = Features::Centered;
         let blocks = random_blocks(&xyz, &rgb, &label, &opts).unwrap();
@@ -382,7 +382,7 @@ mod tests {
 
     #[test]
     fn a_sampler_draws_what_random_blocks_draws_for_every_seed() {
-        let (xyz, rgb, label) = room();
+        let (xyz, rgb, label) = scene();
         for features in [Features::PointNet, Features::Centered] {
             let mut opts = options(12, 0);
             opts.block.features = features;
@@ -402,7 +402,7 @@ mod tests {
 
     #[test]
     fn bad_requests_are_refused() {
-        let (xyz, rgb, label) = room();
+        let (xyz, rgb, label) = scene();
         assert!(random_blocks(&[], &[], &[], &options(1, 0)).unwrap_err().to_string().contains("without points"));
         assert!(random_blocks(&[], &[], &[], &options(0, 0)).unwrap().is_empty());
         let mut opts = options(1, 0);

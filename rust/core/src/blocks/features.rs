@@ -1,6 +1,6 @@
 //! A block's points brought to `num_point` and written as the 9 feature
 //! channels: the part every way of choosing blocks (the grid of
-//! [`room_blocks`](super::blocks::room_blocks), random crops) shares.
+//! [`grid_blocks`](super::grid::grid_blocks), random crops) shares.
 
 use std::str::FromStr;
 
@@ -16,7 +16,7 @@ pub use crate::sampling::ResampleMode as Sampling;
 
 /// The 9 channels of a block point. Both layouts are
 /// `[cx, cy, z, r, g, b, x/max_x, y/max_y, z/max_z]` with colour in [0, 1] and
-/// the room's maxima; they differ in the centre of `cx, cy`.
+/// the scene's maxima; they differ in the centre of `cx, cy`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Features {
     /// PointNet's: `x - (min_x + block/2)` with `min_x` the minimum over the
@@ -69,17 +69,17 @@ pub const CHANNELS: usize = 9;
 pub(crate) type Record = ([f32; 3], [u8; 4]);
 
 /// One block's rows of the output: `num_point` x 9 features, `num_point`
-/// labels and room indices.
+/// labels and scene indices.
 pub(crate) struct BlockRows<'a> {
     pub features: &'a mut [f32],
     pub labels: &'a mut [u8],
     pub indices: &'a mut [i64],
 }
 
-/// Checks that a room's arrays agree in length, fit u32 indices and its
-/// points are finite, and returns its maxima (zero for a room without points): the grid and the last
+/// Checks that a scene's arrays agree in length, fit u32 indices and its
+/// points are finite, and returns its maxima (zero for a scene without points): the grid and the last
 /// three feature channels depend on them.
-pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Result<[f64; 3]> {
+pub(crate) fn scene_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Result<[f64; 3]> {
     if rgb.len() != xyz.len() || label.len() != xyz.len() {
         return Err(Error::invalid(format!(
             "xyz, rgb and label must hold the same number of points, got {}, {} and {}",
@@ -94,7 +94,7 @@ pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Re
     // Members are kept as u32 point indices.
     if xyz.len() > u32::MAX as usize {
         return Err(Error::invalid(format!(
-            "a room of {} points is too large to cut into blocks (at most {}); split it first",
+            "a scene of {} points is too large to cut into blocks (at most {}); split it first",
             xyz.len(),
             u32::MAX
         )));
@@ -138,8 +138,8 @@ pub(crate) fn room_extent(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8]) -> Re
         let axis = xyz[bad].iter().position(|&v| v < 0.0).unwrap_or(0);
         return Err(Error::invalid(format!(
             "xyz holds a negative coordinate ({}) at index [{bad}, {axis}]: blocks are cut on a grid \
-             from the origin, so a room must be shifted to its minimum corner first \
-             (xyz - xyz.min(axis=0), as load_room does)",
+             from the origin, so a scene must be shifted to its minimum corner first \
+             (xyz - xyz.min(axis=0), as load_room and read_scene do)",
             xyz[bad][axis]
         )));
     }
@@ -185,7 +185,7 @@ pub(crate) fn par_block_rows<'a>(
         .map(|((features, labels), indices)| BlockRows { features, labels, indices })
 }
 
-/// Samples blocks of one room and writes their rows.
+/// Samples blocks of one scene and writes their rows.
 pub(crate) struct BlockWriter {
     records: Vec<Record>,
     /// Colour channels by table: the same float32 values as `(v / 255.0) as
@@ -198,7 +198,7 @@ pub(crate) struct BlockWriter {
 }
 
 impl BlockWriter {
-    /// `maxima`: the room's maxima, by which the last three channels are
+    /// `maxima`: the scene's maxima, by which the last three channels are
     /// normalised.
     pub fn new(xyz: &[[f32; 3]], rgb: &[[u8; 3]], label: &[u8], maxima: [f64; 3], options: BlockSampling) -> Result<Self> {
         let records = parallel::install(|| {
@@ -224,13 +224,13 @@ impl BlockWriter {
         self.records[i].0
     }
 
-    /// Samples the block whose members (room indices, increasing) are
+    /// Samples the block whose members (scene indices, increasing) are
     /// `inside` and whose origin is `origin`, drawing from `seed`; `scratch`
     /// is a buffer kept between blocks.
     pub fn write(&self, inside: &[u32], seed: u64, origin: [f64; 2], scratch: &mut Vec<Record>, rows: BlockRows<'_>) -> Result<()> {
         let BlockRows { features, labels, indices } = rows;
         // The picks are drawn into the block's index rows, then mapped from
-        // positions among the members to room indices in place.
+        // positions among the members to scene indices in place.
         resample_into(inside.len(), seed, self.sampling, indices)?;
         for slot in indices.iter_mut() {
             *slot = i64::from(inside[*slot as usize]);

@@ -1,0 +1,19 @@
+//! Cutting a scene (any point cloud shifted to its minimum corner) into
+//! fixed-size blocks of `num_point` points with PointNet's 9 channels.
+//!
+//! - [`grid`]: PointNet's `room2blocks` as one pass of bucketing, on a grid
+//!   keyed by the cells that hold points (a kilometre-wide scan costs its
+//!   points, not its bounding box);
+//! - [`random`]: blocks at random places, for training;
+//! - `features`: sampling a block and writing its 9 channels (both).
+//!
+//! The kernels take plain arrays (xyz float32 shifted to the origin, rgb,
+//! labels); S3DIS rooms and other scenes reach them the same way.
+
+mod features;
+pub mod grid;
+pub mod random;
+
+pub use features::{Features, Sampling, CHANNELS};
+pub use grid::{grid_blocks, BlockOptions, BlockPlan, Blocks};
+pub use random::{random_blocks, RandomBlockOptions, RandomBlockSampler};
