@@ -187,6 +187,10 @@ pub struct BlockPlan<'a> {
     /// Cells kept, in PointNet's order (x outer, y inner), with their counts.
     kept: Vec<(usize, usize)>,
     origins: Vec<[f64; 2]>,
+    /// Grid cells whose members were counted: every cell of a dense grid
+    /// (at most a quarter of the points, or 2^16), only the occupied ones of
+    /// a sparse grid, however wide the scene.
+    cells_visited: usize,
 }
 
 /// The members of the kept blocks, in one of two layouts.
@@ -256,6 +260,7 @@ impl<'a> BlockPlan<'a> {
             buckets: Buckets::Sparse { members: Vec::new(), starts: Vec::new() },
             kept: Vec::new(),
             origins: Vec::new(),
+            cells_visited: 0,
         };
         if xyz.is_empty() {
             return Ok(plan);
@@ -286,11 +291,13 @@ impl<'a> BlockPlan<'a> {
             Layout::Dense => true,
             Layout::Sparse => false,
         };
-        let (buckets, kept) = if dense {
-            dense_buckets(coordinates, &options, [nx, ny], limit, chunk_len)?
+        let (buckets, kept, cells_visited) = if dense {
+            let (buckets, kept) = dense_buckets(coordinates, &options, [nx, ny], limit, chunk_len)?;
+            (buckets, kept, cells)
         } else {
             sparse_buckets(coordinates, &options, [nx, ny])?
         };
+        plan.cells_visited = cells_visited;
         plan.origins = kept.iter().map(|&(c, _)| [(c / ny) as f64 * stride, (c % ny) as f64 * stride]).collect();
         plan.buckets = buckets;
         plan.kept = kept;
@@ -309,6 +316,12 @@ impl<'a> BlockPlan<'a> {
     /// (B,) block origins (x0, y0) in the scene's shifted frame.
     pub fn origins(&self) -> &[[f64; 2]] {
         &self.origins
+    }
+
+    /// Grid cells the split looked at: the occupied ones where the grid is
+    /// sparse (a scene whose bounding box holds far more cells than points).
+    pub fn cells_visited(&self) -> usize {
+        self.cells_visited
     }
 
     /// (B,) points inside each block before sampling.
@@ -510,7 +523,12 @@ fn too_many_memberships(memberships: u64, options: &BlockOptions) -> Error {
 /// The sparse bucketing: every point's cells found exactly (without tables),
 /// the (cell, point) memberships sorted, and runs of at least `min_points`
 /// kept. Memory follows the memberships, not the grid's area.
-fn sparse_buckets<P: Planar>(coordinates: &[P], options: &BlockOptions, [nx, ny]: [usize; 2]) -> Result<(Buckets, Vec<(usize, usize)>)> {
+/// The sparse layout: kept blocks and the number of occupied cells seen.
+fn sparse_buckets<P: Planar>(
+    coordinates: &[P],
+    options: &BlockOptions,
+    [nx, ny]: [usize; 2],
+) -> Result<(Buckets, Vec<(usize, usize)>, usize)> {
     let x_rule = AxisRule { cells: nx, block_size: options.block_size, stride: options.stride };
     let y_rule = AxisRule { cells: ny, ..x_rule };
     let ranges = |p: &P| {
@@ -547,18 +565,19 @@ fn sparse_buckets<P: Planar>(coordinates: &[P], options: &BlockOptions, [nx, ny]
     members.try_reserve_exact(pairs.len()).map_err(|_| too_many_memberships(total, options))?;
     members.extend(pairs.iter().map(|&pair| pair as u32));
     let (mut kept, mut starts) = (Vec::new(), Vec::new());
-    let mut at = 0;
+    let (mut at, mut visited) = (0, 0);
     while at < pairs.len() {
         let cell = pairs[at] >> 32;
         let end = at + pairs[at..].partition_point(|&pair| pair >> 32 == cell);
         let n = end - at;
+        visited += 1;
         if n >= options.min_points {
             kept.push((cell as usize, n));
             starts.push(at);
         }
         at = end;
     }
-    Ok((Buckets::Sparse { members, starts }, kept))
+    Ok((Buckets::Sparse { members, starts }, kept, visited))
 }
 
 /// The cells containing a coordinate along one axis, computed exactly from
@@ -1095,6 +1114,55 @@ mod tests {
         assert!(matches!(plan.buckets, Buckets::Sparse { .. }));
         assert!(plan.len() <= 2 * 7 * 5 * 4, "{}", plan.len());
         assert_eq!(plan.origins().last(), Some(&[1006.0, 1003.0]));
+    }
+
+    #[test]
+    fn a_scene_two_kilometres_wide_visits_only_its_occupied_cells() {
+        // 60 patches of 1 x 1 m scattered over 2 km x 2 km: 4 million cells of
+        // 1 m, of which about 60 to 240 hold points (a patch straddles up to 4).
+        let mut xyz = Vec::new();
+        let mut state = 12345u64;
+        let mut next = || {
+            state = mix(state);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..60 {
+            let (x0, y0) = (next() * 1998.0, next() * 1998.0);
+            for _ in 0..50 {
+                xyz.push([(x0 + next()) as f32, (y0 + next()) as f32, next() as f32]);
+            }
+        }
+        xyz.push([2000.0, 2000.0, 0.5]);
+        // The occupied cells, independently: with block = stride = 1 m a point
+        // lies in the cells floor(v) and, on an integer v, v - 1 as well.
+        let cells_of = |v: f32| {
+            let v = f64::from(v);
+            let mut cells = vec![(v.floor() as i64).min(1999)];
+            if v.fract() == 0.0 && v >= 1.0 {
+                cells.push(v as i64 - 1);
+            }
+            cells
+        };
+        let mut occupied = std::collections::BTreeSet::new();
+        for p in &xyz {
+            for i in cells_of(p[0]) {
+                for j in cells_of(p[1]) {
+                    occupied.insert((i, j));
+                }
+            }
+        }
+        let (rgb, label) = (vec![[0; 3]; xyz.len()], vec![0; xyz.len()]);
+        let options = BlockOptions { min_points: 1, num_point: 16, ..Default::default() };
+        let plan = BlockPlan::new(&xyz, &rgb, &label, &options).unwrap();
+        assert_eq!(plan.cells_visited(), occupied.len());
+        assert_eq!(plan.len(), occupied.len());
+        let kept: std::collections::BTreeSet<(i64, i64)> = plan.origins().iter().map(|o| (o[0] as i64, o[1] as i64)).collect();
+        assert_eq!(kept, occupied);
+        // A dense room of the same points per cell visits its whole grid.
+        let room: Vec<[f32; 3]> = (0..4000).map(|k| [(k % 40) as f32 * 0.1 + 0.05, (k / 40) as f32 * 0.04 + 0.02, 1.0]).collect();
+        let (rgb, label) = (vec![[0; 3]; room.len()], vec![0; room.len()]);
+        let plan = BlockPlan::new(&room, &rgb, &label, &options).unwrap();
+        assert_eq!(plan.cells_visited(), 4 * 4);
     }
 
     #[test]
