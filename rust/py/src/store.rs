@@ -9,7 +9,7 @@ use contextnet3d_core::s3dis::output_lock::LockedOutput;
 use contextnet3d_core::s3dis::prepare::{self, RoomSource};
 use contextnet3d_core::s3dis::run_arguments::{self, Naming};
 use contextnet3d_core::s3dis::store::{self, Header};
-use contextnet3d_core::s3dis::{Features, Sampling};
+use contextnet3d_core::blocks::{Features, Sampling};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -88,10 +88,10 @@ fn room_sources(rooms: Vec<SourceTuple>) -> Vec<RoomSource> {
 
 /// The block options behind `split` = (block_size, stride, num_point,
 /// min_points), what the estimates read; None for a collect.
-fn split_options(split: Option<(f64, f64, usize, usize)>) -> PyResult<Option<contextnet3d_core::s3dis::BlockOptions>> {
+fn split_options(split: Option<(f64, f64, usize, usize)>) -> PyResult<Option<contextnet3d_core::blocks::BlockOptions>> {
     split
         .map(|(block_size, stride, num_point, min_points)| {
-            let options = contextnet3d_core::s3dis::BlockOptions {
+            let options = contextnet3d_core::blocks::BlockOptions {
                 block_size,
                 stride,
                 num_point,
