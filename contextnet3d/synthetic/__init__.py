@@ -1,6 +1,17 @@
 """Synthetic data in the real datasets' layouts, so that every pipeline runs (in
-tests, benchmarks and demos) without the licensed datasets."""
+tests, benchmarks and the demo) without the licensed datasets.
 
+- :func:`write_synthetic_s3dis`: indoor rooms with the 13 S3DIS classes, as a
+  scanner sees them, in S3DIS's raw layout (:mod:`.indoor`, :mod:`.writer`);
+- :func:`write_synthetic_modelnet`: OFF meshes of several shape classes in
+  ModelNet40's mesh layout (:mod:`.shapes`);
+- :func:`write_synthetic_shapenet_part`: part-labelled point files in the ShapeNet
+  part layout (:mod:`.shapes`);
+- :func:`write_s3dis_tree`: the small box world of the older tests (:mod:`.rooms`).
+"""
+
+from contextnet3d.synthetic.indoor import generate_room
 from contextnet3d.synthetic.rooms import write_s3dis_tree
+from contextnet3d.synthetic.writer import write_synthetic_s3dis
 
-__all__ = ["write_s3dis_tree"]
+__all__ = ["generate_room", "write_s3dis_tree", "write_synthetic_s3dis"]
