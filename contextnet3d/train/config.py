@@ -124,6 +124,11 @@ class OptimConfig:
         label_smoothing: cross-entropy label smoothing.
         class_weights: ``none`` or ``inverse_sqrt_frequency`` (segmentation: class
             weights from the training labels, normalised to mean 1).
+        schedule: ``step`` (PointNet's staircase above) or ``cosine``: a linear
+            warm-up over ``warmup_steps``, then a half cosine from ``lr`` to
+            ``lr_min`` over the run's steps (``run.max_steps``, else epochs x steps
+            per epoch); it fits a fixed budget (the demo sets ``run.max_steps``).
+        warmup_steps: steps of linear warm-up of the ``cosine`` schedule.
     """
 
     optimizer: str = "adam"
@@ -141,9 +146,13 @@ class OptimConfig:
     grad_clip: float = 0.0
     label_smoothing: float = 0.0
     class_weights: str = "none"
+    schedule: str = "step"
+    warmup_steps: int = 0
 
     def __post_init__(self) -> None:
         _choice("optim.optimizer", self.optimizer, ("adam", "adamw", "sgd"))
+        _choice("optim.schedule", self.schedule, ("step", "cosine"))
+        _positive("optim.warmup_steps", self.warmup_steps, zero=True)
         _choice("optim.class_weights", self.class_weights, ("none", "inverse_sqrt_frequency"))
         for name in ("lr", "batch_size", "epochs", "lr_decay", "lr_decay_samples", "bn_decay_samples"):
             _positive(f"optim.{name}", getattr(self, name))

@@ -53,10 +53,26 @@ class RunFolderError(ValueError):
     nothing to resume)."""
 
 
-def learning_rate_factor(step: int, config: TrainConfig) -> float:
-    """PointNet's staircase decay, counted in samples: lr x decay^floor(samples /
-    decay_samples), floored at lr_min."""
+def learning_rate_factor(step: int, config: TrainConfig, total_steps: int = 0) -> float:
+    """The learning rate's factor at ``step``. ``optim.schedule=step``: PointNet's
+    staircase decay, counted in samples: lr x decay^floor(samples / decay_samples),
+    floored at lr_min. ``cosine``: linear warm-up to 1 over ``warmup_steps``, then
+    lr_min/lr + (1 - lr_min/lr) x (1 + cos(pi x progress)) / 2, progress going from
+    0 after the warm-up to 1 at ``total_steps`` (and staying there).
+
+    Args:
+        step: optimiser steps taken.
+        config: the run's config.
+        total_steps: the run's length in steps (``cosine`` only).
+    """
     o = config.optim
+    floor = o.lr_min / o.lr
+    if o.schedule == "cosine":
+        if step < o.warmup_steps:
+            return (step + 1) / o.warmup_steps
+        span = max(1, total_steps - o.warmup_steps)
+        progress = min(1.0, (step - o.warmup_steps) / span)
+        return floor + (1.0 - floor) * 0.5 * (1.0 + math.cos(math.pi * progress))
     samples = step * o.batch_size
     return max(o.lr_min / o.lr, o.lr_decay ** (samples // o.lr_decay_samples))
 
@@ -155,8 +171,11 @@ class Trainer:
             else model
         )
         self.optimizer = _optimizer(model, config)
+        # The run's length, for schedules that span it (cosine).
+        steps_per_epoch = len(self.train_data) // self.world.size // self.local_batch
+        self.total_steps = r.max_steps or config.optim.epochs * steps_per_epoch
         self.scheduler = torch.optim.lr_scheduler.LambdaLR(
-            self.optimizer, lambda step: learning_rate_factor(step, config)
+            self.optimizer, lambda step: learning_rate_factor(step, config, self.total_steps)
         )
         self.scaler = torch.amp.GradScaler(self.device.type, enabled=self.precision == "fp16")
         self.loss_weight = self._loss_weight(train_base)
