@@ -13,7 +13,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from contextnet3d.cli import prepare_modelnet40, prepare_s3dis, prepare_shapenet_part, train
+from contextnet3d.cli import demo, prepare_modelnet40, prepare_s3dis, prepare_shapenet_part, train
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     prepare_modelnet40.register(datasets)
     prepare_shapenet_part.register(datasets)
     train.register(commands)
+    demo.register(commands)
     return parser
 
 
