@@ -12,6 +12,13 @@ tests, benchmarks and the demo) without the licensed datasets.
 
 from contextnet3d.synthetic.indoor import generate_room
 from contextnet3d.synthetic.rooms import write_s3dis_tree
+from contextnet3d.synthetic.shapes import write_synthetic_modelnet, write_synthetic_shapenet_part
 from contextnet3d.synthetic.writer import write_synthetic_s3dis
 
-__all__ = ["generate_room", "write_s3dis_tree", "write_synthetic_s3dis"]
+__all__ = [
+    "generate_room",
+    "write_s3dis_tree",
+    "write_synthetic_modelnet",
+    "write_synthetic_s3dis",
+    "write_synthetic_shapenet_part",
+]
