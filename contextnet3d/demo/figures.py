@@ -91,25 +91,24 @@ def legend(path: Path) -> Path:
     return path
 
 
-def training_curves(path: Path, curves: Mapping[str, Sequence[dict[str, float]]]) -> Path:
-    """Loss and validation mIoU against training seconds, one line per model.
+def training_curves(path: Path, curves: Mapping[str, Mapping[str, Sequence[Sequence[float]]]]) -> Path:
+    """Training loss and held-out block mIoU against wall seconds, one line per model.
 
     Args:
         path: the PNG to write.
-        curves: model name -> points with ``seconds``, ``loss`` and (optional) ``miou``.
+        curves: model name -> ``{"loss": [[seconds, step, value], ...], "miou": [...]}``.
     """
     plt = _pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(10.0, 3.6))
-    for name, points in curves.items():
-        t = [p["seconds"] for p in points]
-        left.plot(t, [p["loss"] for p in points], label=name)
-        scored = [p for p in points if p.get("miou") is not None]
-        right.plot([p["seconds"] for p in scored], [p["miou"] for p in scored], marker="o", label=name)
-    left.set_xlabel("training seconds")
-    left.set_ylabel("training loss")
-    right.set_xlabel("training seconds")
+    for name, curve in curves.items():
+        if curve["loss"]:
+            left.plot([p[0] for p in curve["loss"]], [p[2] for p in curve["loss"]], label=name)
+        if curve["miou"]:
+            right.plot([p[0] for p in curve["miou"]], [p[2] for p in curve["miou"]], marker="o", label=name)
+    left.set_ylabel("training loss (class-weighted)")
     right.set_ylabel("held-out block mIoU")
     for ax in (left, right):
+        ax.set_xlabel("seconds since the run started")
         ax.grid(alpha=0.3)
         ax.legend()
     fig.tight_layout()

@@ -48,20 +48,10 @@ class ModelSpec:
     options: dict[str, Any] = field(default_factory=dict)
 
 
-#: 3DContextNet at CPU size: the tiny_semseg tree (receptive fields 4-16-64) at
-#: twice its widths.
-CONTEXTNET = ModelSpec(
-    "3DContextNet",
-    "tiny_semseg",
-    {
-        "level_widths": [[16, 16, 32, 32], [16, 16, 48, 48], [16, 16, 64, 64]],
-        "theta_widths": [[16], [24], [32]],
-        "value_widths": [[32], [48], [64]],
-        "aggregation_widths": [128, 96, 64, 64, 96, 128],
-        "fc_widths": [64, 64],
-        "dropout": 0.3,
-    },
-)
+#: 3DContextNet at CPU size: the tiny_semseg preset (receptive fields 4-16-64,
+#: narrow widths). Twice its widths scored lower in the same budget (fewer steps;
+#: docs/demo.md).
+CONTEXTNET = ModelSpec("3DContextNet", "tiny_semseg")
 #: PointNet (vanilla, no T-Nets) at CPU size: its layers, narrower.
 POINTNET = ModelSpec(
     "PointNet",
@@ -88,8 +78,8 @@ class Recipe:
     num_point: int = 1024
     block_size: float = 1.0
     stride: float = 0.5
-    batch_size: int = 16
-    lr: float = 0.005
+    batch_size: int = 8
+    lr: float = 0.01
     lr_min: float = 1e-4
     warmup_steps: int = 15
     class_weights: str = "inverse_sqrt_frequency"
@@ -358,14 +348,20 @@ def scores(rooms: list[Any], labels: list[np.ndarray]) -> dict[str, Any]:
     }
 
 
-def _curve(history: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The epochs of a run as (seconds since its start, loss, held-out block mIoU)."""
-    elapsed = np.cumsum([h["seconds"] for h in history]).tolist()
-    return [
-        {"seconds": t, "epoch": h["epoch"], "step": h["step"], "loss": h["train_loss"],
-         "miou": h.get("val", {}).get("miou")}
-        for t, h in zip(elapsed, history)
-    ]  # fmt: skip
+def curve(run_dir: Path) -> dict[str, list[list[float]]]:
+    """A run's training curve from its TensorBoard events: ``loss`` (every
+    ``run.log_every`` steps) and ``miou`` (each validation on the held-out blocks),
+    as [wall seconds since the run started, step, value] rows."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(run_dir / "tensorboard"), size_guidance={"scalars": 0})
+    events.Reload()
+    start = events.FirstEventTimestamp()
+    tags = events.Tags()["scalars"]
+    return {
+        key: [[e.wall_time - start, e.step, e.value] for e in events.Scalars(tag)] if tag in tags else []
+        for key, tag in (("loss", "train/loss"), ("miou", "val/miou"))
+    }
 
 
 def class_shares(rooms: list[Any]) -> dict[str, float]:
@@ -421,6 +417,7 @@ def run_demo(settings: DemoSettings, *, report: Callable[[str], None] = print) -
     summary: dict[str, Any] = {
         "contextnet_miou": results[first]["miou"],
         "pointnet_miou": results[second]["miou"],
+        "miou": {label: r["miou"] for label, r in results.items()},
         "overall_accuracy": {label: r["overall_accuracy"] for label, r in results.items()},
         "mean_class_accuracy": {label: r["mean_class_accuracy"] for label, r in results.items()},
         "per_class_iou": {label: r["per_class_iou"] for label, r in results.items()},
@@ -439,7 +436,7 @@ def run_demo(settings: DemoSettings, *, report: Callable[[str], None] = print) -
                 "name": t["name"], "options": t["options"], "parameters": t["parameters"], "steps": t["steps"],
                 "planned_steps": t["planned_steps"], "train_seconds": t["train_seconds"],
                 "estimated_step_seconds": t["estimated_step_seconds"], "torch_threads": t["threads"],
-                "curve": _curve(t["history"]),
+                "curve": curve(t["run_dir"]),
             }  # fmt: skip
             for t in trained
         },

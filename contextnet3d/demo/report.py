@@ -21,9 +21,10 @@ def write_figures(
     their paths relative to the output folder (``figures/...``)."""
     folder.mkdir(parents=True, exist_ok=True)
     out: dict[str, Any] = {"legend": figures.legend(folder / "legend.png"), "rooms": []}
-    from contextnet3d.demo.pipeline import _curve
+    from contextnet3d.demo.pipeline import curve
 
-    out["curves"] = figures.training_curves(folder / "training_curves.png", {t["label"]: _curve(t["history"]) for t in trained})
+    curves = {t["label"]: curve(t["run_dir"]) for t in trained}
+    out["curves"] = figures.training_curves(folder / "training_curves.png", curves)
     for k, room in enumerate(rooms):
         panels = {"ground truth": room.label, **{label: labels[k] for label, labels in predictions.items()}}
         path = folder / f"{room.area}_{room.name}.png"
@@ -46,8 +47,8 @@ def iou_table(summary: dict[str, Any]) -> list[list[str]]:
     rows = [["model", "mIoU", "OA", *CLASSES]]
     for label, per_class in summary["per_class_iou"].items():
         rows.append([
-            label, _number(summary["contextnet_miou"] if label == next(iter(summary["per_class_iou"])) else summary["pointnet_miou"]),
-            _number(summary["overall_accuracy"][label]), *(_number(per_class[c], 2) for c in CLASSES),
+            label, _number(summary["miou"][label]), _number(summary["overall_accuracy"][label]),
+            *(_number(per_class[c], 2) for c in CLASSES),
         ])  # fmt: skip
     return rows
 
@@ -80,8 +81,8 @@ def write_html(path: Path, summary: dict[str, Any]) -> Path:
     )
     models = [["model", "network", "parameters", "steps", "training s", "held-out block mIoU (last)"]]
     for label, m in summary["models"].items():
-        scored = [p["miou"] for p in m["curve"] if p.get("miou") is not None]
-        models.append([label, m["name"], f"{m['parameters']:,}", str(m["steps"]), f"{m['train_seconds']:.0f}", _number(scored[-1] if scored else None)])
+        scored = m["curve"]["miou"]
+        models.append([label, m["name"], f"{m['parameters']:,}", str(m["steps"]), f"{m['train_seconds']:.0f}", _number(scored[-1][2] if scored else None)])
     timings = [["stage", "seconds"], *([k, f"{v:.1f}"] for k, v in summary["timings_s"].items())]
     shares = [["class", "share of held-out points"], *([c, f"{100 * v:.1f} %"] for c, v in summary["class_share"].items())]
     m = summary["machine"]
