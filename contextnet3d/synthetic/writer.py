@@ -69,6 +69,13 @@ def write_synthetic_s3dis(
     """
     from tqdm.auto import tqdm
 
+    bad_areas = [a for a in areas if not 1 <= a <= 6]
+    if bad_areas or not areas:
+        raise ValueError(f"areas must be S3DIS area numbers 1-6, got {list(areas)}")
+    if rooms_per_area < 1:
+        raise ValueError(f"rooms_per_area must be >= 1, got {rooms_per_area}")
+    if not density > 0:
+        raise ValueError(f"density must be > 0 points per square metre, got {density}")
     root = Path(root)
     jobs = []
     for area in areas:

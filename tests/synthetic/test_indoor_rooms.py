@@ -105,3 +105,13 @@ def test_the_same_seed_writes_the_same_bytes_and_another_seed_other_rooms(tmp_pa
 def test_an_unknown_room_kind_is_refused() -> None:
     with pytest.raises(ValueError, match="room kind"):
         generate_room(np.random.default_rng(0), "kitchen")
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [({"areas": (7,)}, "areas must be"), ({"rooms_per_area": 0}, "rooms_per_area"), ({"density": 0.0}, "density")],
+)
+def test_bad_arguments_are_refused_before_anything_is_written(tmp_path: Path, arguments: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        write_synthetic_s3dis(tmp_path / "raw", **arguments)
+    assert not (tmp_path / "raw").exists()
