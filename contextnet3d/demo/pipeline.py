@@ -276,12 +276,12 @@ def train(settings: DemoSettings, spec: ModelSpec, blocks: Path, *, report: Call
         config = load_config(run_dir / "config.yaml")
         # A finished run: its last checkpoint is the trained model.
         trainer = Trainer(config, blocks, run_dir, resume=True, progress=settings.progress)
-        step_time, threads = None, torch.get_num_threads()
+        step_time, threads = calibrate(settings, spec, blocks)  # the thread count for labelling
     else:
         resume = (run_dir / "checkpoints" / "last.pt").is_file()
         if resume:
             config = load_config(run_dir / "config.yaml")
-            step_time, threads = None, torch.get_num_threads()
+            step_time, threads = calibrate(settings, spec, blocks)  # the budget is the config's
         else:
             step_time, threads = calibrate(settings, spec, blocks)
             max_steps = max(settings.recipe.warmup_steps + 1, int(settings.budget_s / step_time))
@@ -311,23 +311,32 @@ def train(settings: DemoSettings, spec: ModelSpec, blocks: Path, *, report: Call
 def label_test_area(
     settings: DemoSettings, raw: Path, trained: list[dict[str, Any]]
 ) -> tuple[list[Any], dict[str, list[np.ndarray]]]:
-    """Every point of the held-out rooms labelled by each model: (rooms, label -> predictions per room)."""
+    """Every point of the held-out rooms labelled by each model with the project's
+    whole-scene inference (``contextnet3d.inference.predict_scene``): the room
+    covered by the training grid's blocks, each block's points fed in passes of
+    ``num_point``, so every point is labelled. Returns (rooms, label -> predictions
+    per room)."""
     from tqdm.auto import tqdm
 
-    from contextnet3d.demo.labelling import label_room
+    from contextnet3d.inference import PredictOptions, Predictor, predict_scene
     from contextnet3d.s3dis import load_room
 
     rooms = [load_room(path) for path in sorted((raw / f"Area_{TEST_AREA}").iterdir()) if path.is_dir()]
     predictions: dict[str, list[np.ndarray]] = {t["label"]: [] for t in trained}
     r = settings.recipe
+    # One pass over each point (stride = block size) keeps the labelling within the
+    # demo's minutes; overlapping blocks (stride 0.5) would average four passes.
+    options = PredictOptions(
+        block_size=r.block_size, stride=r.block_size, batch_size=r.batch_size, seed=settings.seed,
+        features="centered", probabilities=False,
+    )  # fmt: skip
     jobs = [(t, room) for t in trained for room in rooms]
     for t, room in tqdm(jobs, desc="label held-out rooms", unit="room", disable=not settings.progress):
         torch.set_num_threads(t["threads"])
-        labels, _ = label_room(
-            t["model"], room, num_point=r.num_point, block_size=r.block_size, batch_size=r.batch_size,
-            seed=settings.seed,
-        )  # fmt: skip
-        predictions[t["label"]].append(labels)
+        predictor = Predictor.from_model(
+            t["model"], channels="pointnet9", num_point=r.num_point, class_names=list(CLASSES), device="cpu"
+        )
+        predictions[t["label"]].append(predict_scene(predictor, room, options).labels.astype(np.uint8))
     return rooms, predictions
 
 
