@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 import contextnet3d
-from contextnet3d.cli import prepare_modelnet40, prepare_s3dis, prepare_shapenet_part, train
+from contextnet3d.cli import demo, prepare_modelnet40, prepare_s3dis, prepare_shapenet_part, train
 from contextnet3d.cli import export, predict
 
 
@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.register(commands)
     predict.register(commands)
     export.register(commands)
+    demo.register(commands)
     return parser
 
 
