@@ -25,11 +25,11 @@ fn las_error(path: &Path, error: las::Error) -> Error {
     match error {
         las::Error::Io(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => Error::Format {
             path: path.to_path_buf(),
-            line: 0,
+            line: None,
             message: "the file ends early (inside its header, VLRs or points): it is truncated".into(),
         },
         las::Error::Io(e) => Error::io(path, e),
-        other => Error::Format { path: path.to_path_buf(), line: 0, message: format!("not a readable LAS/LAZ file: {other}") },
+        other => Error::Format { path: path.to_path_buf(), line: None, message: format!("not a readable LAS/LAZ file: {other}") },
     }
 }
 
@@ -181,7 +181,7 @@ impl LasStream {
         if (data.len() as u64) < n {
             return Err(Error::Format {
                 path: self.path.clone(),
-                line: 0,
+                line: None,
                 message: format!("the file ends after point {} of the {} its header announces: it is truncated", first + data.len() as u64, self.total),
             });
         }

@@ -139,7 +139,7 @@ impl Scene {
             }
         }
         if points.is_empty() {
-            return Err(Error::Format { path: source, line: 0, message: "the file holds no points".into() });
+            return Err(Error::Format { path: source, line: None, message: "the file holds no points".into() });
         }
         let count = points.len();
         let mut xyz = memory::try_with_capacity::<[f32; 3]>(count, || format!("the float32 points of {} ({count} points)", source.display()))?;
@@ -221,12 +221,12 @@ impl From<Room> for Scene {
 
 /// A format error about point `index` (0-based) of a file.
 pub(crate) fn point_error(path: &Path, index: usize, what: String) -> Error {
-    Error::Format { path: path.to_path_buf(), line: 0, message: format!("point {index} {what}") }
+    Error::Format { path: path.to_path_buf(), line: None, message: format!("point {index} {what}") }
 }
 
 /// A format error at a byte offset of a binary file (line 0).
 pub(crate) fn byte_error(path: &Path, offset: u64, what: impl std::fmt::Display) -> Error {
-    Error::Format { path: path.to_path_buf(), line: 0, message: format!("at byte offset {offset}: {what}") }
+    Error::Format { path: path.to_path_buf(), line: None, message: format!("at byte offset {offset}: {what}") }
 }
 
 /// Labels as class indices: a value outside 0-255 is an error naming the

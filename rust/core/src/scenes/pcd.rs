@@ -71,7 +71,7 @@ struct Header {
 }
 
 fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
-    let fault = |line: usize, message: String| Error::Format { path: path.to_path_buf(), line: line as u64, message };
+    let fault = |line: usize, message: String| Error::Format { path: path.to_path_buf(), line: Some(line as u64).filter(|&l| l != 0), message };
     let mut names: Vec<String> = Vec::new();
     let (mut sizes, mut kinds, mut counts): (Vec<usize>, Vec<u8>, Vec<usize>) = (Vec::new(), Vec::new(), Vec::new());
     let (mut width, mut height, mut points) = (None, None, None);
@@ -153,7 +153,7 @@ fn picks(path: &Path, fields: &[Field]) -> Result<Picks> {
     for (axis, name) in ["x", "y", "z"].iter().enumerate() {
         xyz[axis] = find(name).ok_or_else(|| Error::Format {
             path: path.to_path_buf(),
-            line: 0,
+            line: None,
             message: format!("no field {name:?} (FIELDS {})", fields.iter().map(|f| f.name.as_str()).collect::<Vec<_>>().join(" ")),
         })?;
     }
@@ -264,7 +264,7 @@ pub fn read_points(path: &Path) -> Result<SceneChunk> {
                 tokens.clear();
                 tokens.extend(line.split(|b| b.is_ascii_whitespace()).filter(|t| !t.is_empty()));
                 if tokens.len() != total_values {
-                    return Err(Error::Format { path: path.to_path_buf(), line: number as u64, message: format!("{} values, but FIELDS and COUNT give {total_values} a point", tokens.len()) });
+                    return Err(Error::Format { path: path.to_path_buf(), line: Some(number as u64).filter(|&l| l != 0), message: format!("{} values, but FIELDS and COUNT give {total_values} a point", tokens.len()) });
                 }
                 let mut values = Vec::with_capacity(header.fields.len());
                 for (k, field) in header.fields.iter().enumerate() {
@@ -275,7 +275,7 @@ pub fn read_points(path: &Path) -> Result<SceneChunk> {
                     } else {
                         parse::parse_number(token).ok_or_else(|| Error::Format {
                             path: path.to_path_buf(),
-                            line: number as u64,
+                            line: Some(number as u64).filter(|&l| l != 0),
                             message: format!("{:?} (field {}) is not a number", String::from_utf8_lossy(token), field.name),
                         })?
                     };
@@ -289,7 +289,7 @@ pub fn read_points(path: &Path) -> Result<SceneChunk> {
             if point < n {
                 return Err(Error::Format {
                     path: path.to_path_buf(),
-                    line: (header.lines + text.split(|&b| b == b'\n').count()) as u64,
+                    line: Some((header.lines + text.split(|&b| b == b'\n').count()) as u64).filter(|&l| l != 0),
                     message: format!("the file ends after {point} of the {n} points its header announces: it is truncated"),
                 });
             }

@@ -174,7 +174,7 @@ pub struct PlyStream {
 }
 
 fn header_error(path: &Path, line: u64, message: String) -> Error {
-    Error::Format { path: path.to_path_buf(), line, message }
+    Error::Format { path: path.to_path_buf(), line: Some(line).filter(|&l| l != 0), message }
 }
 
 /// Reads the header (up to and including `end_header`): the encoding, the
@@ -322,7 +322,7 @@ impl PlyStream {
         };
         Error::Format {
             path: self.path.clone(),
-            line: if self.encoding == Encoding::Ascii { self.position } else { 0 },
+            line: Some(if self.encoding == Encoding::Ascii { self.position } else { 0 }).filter(|&l| l != 0),
             message: format!("the file ends at {place}, inside element {element} (row {row} of {count}); the file is truncated"),
         }
     }
@@ -532,7 +532,7 @@ impl PlyStream {
                 self.position = line_number;
                 return Err(self.ends_early("vertex", first_row + row as u64, self.vertex.count));
             }
-            let bad = |what: String| Error::Format { path: self.path.clone(), line: line_number, message: what };
+            let bad = |what: String| Error::Format { path: self.path.clone(), line: Some(line_number).filter(|&l| l != 0), message: what };
             for (index, property) in properties.iter().enumerate() {
                 let mut next = |what: &str| -> Result<f64> {
                     let token = tokens.next().ok_or_else(|| bad(format!("vertex row {} has too few values: no {what}", first_row + row as u64)))?;

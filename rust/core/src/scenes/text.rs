@@ -17,7 +17,7 @@ pub fn read_points(path: &Path) -> Result<SceneChunk> {
     let size = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
     memory::check_request::<u8>(usize::try_from(size).unwrap_or(usize::MAX), || format!("reading {}", path.display()))?;
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let fault = |line: usize, message: String| Error::Format { path: path.to_path_buf(), line: line as u64 + 1, message };
+    let fault = |line: usize, message: String| Error::Format { path: path.to_path_buf(), line: Some(line as u64 + 1).filter(|&l| l != 0), message };
     let mut columns = None;
     let mut chunk = SceneChunk::default();
     let mut tokens: Vec<&[u8]> = Vec::with_capacity(8);
