@@ -7,6 +7,7 @@ already in the output folder stays as it was."""
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
 import shutil
@@ -15,9 +16,12 @@ from pathlib import Path
 
 import pytest
 
-import contextnet3d.s3dis.prepare as prepare_module
 from contextnet3d.s3dis import collect, prepare
 from contextnet3d.s3dis.prepare import OutputNotWrittenError
+
+# The module itself: `contextnet3d.s3dis.prepare` as an attribute is the function
+# the package re-exports, so `import ... as` would bind the function.
+prepare_module = importlib.import_module("contextnet3d.s3dis.prepare")
 
 from .test_prepare import PARAMS, cli_arguments, cli_commands, synthetic_tree
 
