@@ -24,7 +24,7 @@ def register(commands: Any) -> None:
     p.add_argument("--out", type=Path, default=Path("contextnet3d-demo"), help="output folder (default ./contextnet3d-demo)")
     p.add_argument("--quick", action="store_true", help="a short run (small data, 10 s per model): every artefact, no measurement")
     p.add_argument("--budget", type=float, default=None, metavar="SECONDS",
-                   help="training seconds per model (default 150, --quick 10)")  # fmt: skip
+                   help="training seconds per model (default 240, --quick 10)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the rooms and the runs")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bars")
     p.set_defaults(run=run_demo_command)

@@ -70,6 +70,9 @@ class Recipe:
         batch_size: blocks per step.
         lr, lr_min, warmup_steps: Adam with a linear warm-up then a cosine to lr_min
             over the steps the budget allows.
+        dropout: the dropout of both networks' fully connected layers. 0: the papers'
+            0.5 (3DContextNet) and 0.3 (PointNet) are for hundreds of epochs; in a budget
+            of minutes they held 3DContextNet's loss up (docs/demo.md, the recipe runs).
         class_weights: the loss's class weights (``inverse_sqrt_frequency`` or ``none``).
         rotate: random rotation about z in training (``z`` or ``none``).
         evaluations: validations on the held-out blocks during training (the curves).
@@ -78,10 +81,11 @@ class Recipe:
     num_point: int = 1024
     block_size: float = 1.0
     stride: float = 0.5
-    batch_size: int = 8
-    lr: float = 0.01
+    batch_size: int = 16
+    lr: float = 0.003
     lr_min: float = 1e-4
     warmup_steps: int = 15
+    dropout: float = 0.0
     class_weights: str = "inverse_sqrt_frequency"
     rotate: str = "z"
     evaluations: int = 4
@@ -104,7 +108,7 @@ class DemoSettings:
     """
 
     out: Path
-    budget_s: float = 150.0
+    budget_s: float = 240.0
     rooms_per_area: int = 4
     density: float = 600.0
     seed: int = 0
@@ -204,7 +208,7 @@ def _config(settings: DemoSettings, spec: ModelSpec, max_steps: int, eval_every:
     values = {
         "task": "semseg",
         "data": {"num_points": r.num_point, "test_area": TEST_AREA, "channels": "pointnet9", "blocks": "grid", "workers": 0},
-        "model": {"name": spec.name, "options": spec.options},
+        "model": {"name": spec.name, "options": {**spec.options, "dropout": r.dropout}},
         "optim": {
             "batch_size": r.batch_size, "epochs": 100_000, "lr": r.lr, "lr_min": r.lr_min,
             "schedule": "cosine", "warmup_steps": r.warmup_steps, "class_weights": r.class_weights,
@@ -313,9 +317,10 @@ def label_test_area(
 ) -> tuple[list[Any], dict[str, list[np.ndarray]]]:
     """Every point of the held-out rooms labelled by each model with the project's
     whole-scene inference (``contextnet3d.inference.predict_scene``): the room
-    covered by the training grid's blocks, each block's points fed in passes of
-    ``num_point``, so every point is labelled. Returns (rooms, label -> predictions
-    per room)."""
+    covered by the training grid's overlapping blocks (its stride), each block's
+    points fed in passes of ``num_point``, so every point is labelled in about
+    four passes whose probabilities are averaged. Returns (rooms, label ->
+    predictions per room)."""
     from tqdm.auto import tqdm
 
     from contextnet3d.inference import PredictOptions, Predictor, predict_scene
@@ -324,10 +329,11 @@ def label_test_area(
     rooms = [load_room(path) for path in sorted((raw / f"Area_{TEST_AREA}").iterdir()) if path.is_dir()]
     predictions: dict[str, list[np.ndarray]] = {t["label"]: [] for t in trained}
     r = settings.recipe
-    # One pass over each point (stride = block size) keeps the labelling within the
-    # demo's minutes; overlapping blocks (stride 0.5) would average four passes.
+    # Overlapping blocks, as `contextnet3d predict` labels by default: a point near a
+    # block's edge is also seen nearer the middle of a neighbour (0.46 -> 0.50 mIoU
+    # for the same network against one pass at stride = block size; docs/demo.md).
     options = PredictOptions(
-        block_size=r.block_size, stride=r.block_size, batch_size=r.batch_size, seed=settings.seed,
+        block_size=r.block_size, stride=r.stride, batch_size=r.batch_size, seed=settings.seed,
         features="centered", probabilities=False,
     )  # fmt: skip
     jobs = [(t, room) for t in trained for room in rooms]
