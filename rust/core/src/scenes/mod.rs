@@ -29,6 +29,8 @@ pub use reader::SceneReader;
 
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
+
 use crate::error::{Error, Result};
 use crate::memory;
 use crate::s3dis::{self, BadLinePolicy, Room};
@@ -129,40 +131,78 @@ impl Scene {
         rgb: Option<Vec<[u8; 3]>>,
         labels: Option<Vec<u8>>,
     ) -> Result<Scene> {
-        if let Some(index) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
-            return Err(point_error(&source, index, format!("has a non-finite coordinate {:?}", points[index])));
-        }
-        let mut offset = [f64::INFINITY; 3];
-        for point in points {
-            for axis in 0..3 {
-                offset[axis] = offset[axis].min(point[axis]);
-            }
-        }
         if points.is_empty() {
             return Err(Error::Format { path: source, line: None, message: "the file holds no points".into() });
         }
         let count = points.len();
-        let mut xyz = memory::try_with_capacity::<[f32; 3]>(count, || format!("the float32 points of {} ({count} points)", source.display()))?;
-        let mut xy64 = memory::try_with_capacity::<[f64; 2]>(count, || format!("the float64 x, y of {} ({count} points)", source.display()))?;
-        for (index, point) in points.iter().enumerate() {
-            let shifted = [point[0] - offset[0], point[1] - offset[1], point[2] - offset[2]];
-            let single = shifted.map(|v| v as f32);
-            if !single.iter().all(|v| v.is_finite()) {
-                return Err(point_error(
-                    &source,
-                    index,
-                    format!("lies {shifted:?} from the scene's minimum corner, beyond float32's range; the coordinates are not metres, or the file mixes far-apart scans"),
-                ));
-            }
-            xyz.push(single);
-            xy64.push([shifted[0], shifted[1]]);
-        }
         for (what, len) in [("colours", rgb.as_ref().map(Vec::len)), ("labels", labels.as_ref().map(Vec::len))] {
             if let Some(len) = len.filter(|&len| len != count) {
                 return Err(Error::invalid(format!("{}: {len} {what} for {count} points", source.display())));
             }
         }
+        // One parallel pass for the corners and finiteness together; the
+        // first bad point is searched for only when there is one.
+        let Extent { low: offset, high, finite } = Extent::of(points);
+        if !finite {
+            let index = points.par_iter().position_first(|p| !p.iter().all(|v| v.is_finite())).unwrap_or(0);
+            return Err(point_error(&source, index, format!("has a non-finite coordinate {:?}", points[index])));
+        }
+        // A shifted value is at most its axis's extent: when every extent
+        // fits float32, every point does, and the cast pass checks nothing.
+        if (0..3).any(|axis| !((high[axis] - offset[axis]) as f32).is_finite()) {
+            let shift = |p: &[f64; 3]| [p[0] - offset[0], p[1] - offset[1], p[2] - offset[2]];
+            let index = points.par_iter().position_first(|p| !shift(p).iter().all(|v| (*v as f32).is_finite())).unwrap_or(0);
+            return Err(point_error(
+                &source,
+                index,
+                format!("lies {:?} from the scene's minimum corner, beyond float32's range; the coordinates are not metres, or the file mixes far-apart scans", shift(&points[index])),
+            ));
+        }
+        let mut xyz = memory::try_with_capacity::<[f32; 3]>(count, || format!("the float32 points of {} ({count} points)", source.display()))?;
+        let mut xy64 = memory::try_with_capacity::<[f64; 2]>(count, || format!("the float64 x, y of {} ({count} points)", source.display()))?;
+        // rayon's indexed extend writes straight into the reserved capacity.
+        rayon::join(
+            || xyz.par_extend(points.par_iter().map(|p| [(p[0] - offset[0]) as f32, (p[1] - offset[1]) as f32, (p[2] - offset[2]) as f32])),
+            || xy64.par_extend(points.par_iter().map(|p| [p[0] - offset[0], p[1] - offset[1]])),
+        );
         Ok(Scene { name, offset, xyz, xy64, rgb, labels, source, format })
+    }
+}
+
+/// The minimum and maximum corners of points, and whether all are finite.
+struct Extent {
+    low: [f64; 3],
+    high: [f64; 3],
+    finite: bool,
+}
+
+impl Extent {
+    const EMPTY: Extent = Extent { low: [f64::INFINITY; 3], high: [f64::NEG_INFINITY; 3], finite: true };
+
+    fn of(points: &[[f64; 3]]) -> Extent {
+        points
+            .par_chunks(1 << 16)
+            .map(|part| {
+                let mut extent = Extent::EMPTY;
+                for p in part {
+                    for axis in 0..3 {
+                        // min/max skip NaN; the flag catches it and infinities.
+                        extent.low[axis] = extent.low[axis].min(p[axis]);
+                        extent.high[axis] = extent.high[axis].max(p[axis]);
+                    }
+                    extent.finite &= p[0].is_finite() & p[1].is_finite() & p[2].is_finite();
+                }
+                extent
+            })
+            .reduce(|| Extent::EMPTY, Extent::merge)
+    }
+
+    fn merge(a: Extent, b: Extent) -> Extent {
+        Extent {
+            low: std::array::from_fn(|axis| a.low[axis].min(b.low[axis])),
+            high: std::array::from_fn(|axis| a.high[axis].max(b.high[axis])),
+            finite: a.finite && b.finite,
+        }
     }
 }
 

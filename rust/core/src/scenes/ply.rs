@@ -19,6 +19,8 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
+
 use super::{byte_error, checked_label, point_error, SceneChunk};
 use crate::error::{Error, Result};
 use crate::memory;
@@ -418,6 +420,11 @@ impl PlyStream {
         }
         let rows = usize::try_from(self.remaining).unwrap_or(usize::MAX).min(max_points.max(1));
         let first_row = self.vertex.count - self.remaining;
+        if let (Some(stride), Some(columns)) = (self.layout.stride, self.direct_columns()) {
+            let chunk = self.fixed_rows_direct(rows, stride, first_row, &columns)?;
+            self.remaining -= rows as u64;
+            return Ok(Some(chunk));
+        }
         // Raw values per row: x y z, r g b, label.
         let mut values = memory::try_with_capacity::<[f64; 7]>(rows, || format!("{rows} vertices of {}", self.path.display()))?;
         match (self.encoding, self.layout.stride) {
@@ -481,6 +488,84 @@ impl PlyStream {
             out[6] = value(label);
         }
         out
+    }
+
+    /// The columns of a fixed-size binary row when they decode without a
+    /// check or a decision: colour absent, all uchar or all ushort (÷257),
+    /// label absent or uchar. `None` sends the rows through the general path.
+    fn direct_columns(&self) -> Option<DirectColumns> {
+        if self.encoding == Encoding::Ascii {
+            return None;
+        }
+        let offsets = &self.layout.offsets;
+        let rgb = match self.layout.rgb {
+            None => None,
+            Some(indices) => {
+                let [a, b, c] = indices.map(|i| offsets[i]);
+                match (a.1, b.1, c.1) {
+                    (Scalar::U8, Scalar::U8, Scalar::U8) => Some(([a.0, b.0, c.0], false)),
+                    (Scalar::U16, Scalar::U16, Scalar::U16) => Some(([a.0, b.0, c.0], true)),
+                    _ => return None,
+                }
+            }
+        };
+        let label = match self.layout.label.map(|i| offsets[i]) {
+            None => None,
+            Some((at, Scalar::U8)) => Some(at),
+            Some(_) => return None,
+        };
+        Some(DirectColumns {
+            xyz: self.layout.xyz.map(|i| offsets[i]),
+            little: self.encoding == Encoding::BinaryLittleEndian,
+            rgb,
+            label,
+        })
+    }
+
+    /// Fixed-size binary rows decoded straight into the chunk's columns, in
+    /// parallel over each block of rows, the next block read from the file
+    /// while this one is decoded.
+    fn fixed_rows_direct(&mut self, rows: usize, stride: usize, first_row: u64, columns: &DirectColumns) -> Result<SceneChunk> {
+        let what = || format!("{rows} vertices of {}", self.path.display());
+        let mut chunk = SceneChunk {
+            xyz: memory::try_with_capacity(rows, what)?,
+            rgb: columns.rgb.map(|_| memory::try_with_capacity(rows, what)).transpose()?,
+            labels: columns.label.map(|_| memory::try_with_capacity(rows, what)).transpose()?,
+        };
+        let block_rows = ((4 << 20) / stride).max(1);
+        let count = self.vertex.count;
+        let mut current = std::mem::take(&mut self.buffer);
+        let mut next = Vec::new();
+        let mut n = block_rows.min(rows);
+        let got = fill_block(&mut self.reader, &mut current, n * stride).map_err(|e| Error::io(&self.path, e))?;
+        self.position += got as u64;
+        if got < n * stride {
+            self.buffer = current;
+            return Err(self.ends_early("vertex", first_row + (got / stride) as u64, count));
+        }
+        let mut done = 0;
+        loop {
+            let rest = block_rows.min(rows - done - n);
+            let reader = &mut self.reader;
+            let (got, ()) = rayon::join(
+                || if rest > 0 { fill_block(reader, &mut next, rest * stride) } else { Ok(0) },
+                || columns.decode(&current, stride, &mut chunk),
+            );
+            done += n;
+            if rest == 0 {
+                break;
+            }
+            let got = got.map_err(|e| Error::io(&self.path, e))?;
+            self.position += got as u64;
+            if got < rest * stride {
+                self.buffer = current;
+                return Err(self.ends_early("vertex", first_row + (done + got / stride) as u64, count));
+            }
+            std::mem::swap(&mut current, &mut next);
+            n = rest;
+        }
+        self.buffer = current;
+        Ok(chunk)
     }
 
     fn fixed_rows(&mut self, rows: usize, stride: usize, first_row: u64, values: &mut Vec<[f64; 7]>) -> Result<()> {
@@ -590,6 +675,56 @@ impl PlyStream {
             Some(_) => Some(values.iter().enumerate().map(|(row, v)| checked_label(path, first_row as usize + row, v[6])).collect::<Result<Vec<u8>>>()?),
         };
         Ok(SceneChunk { xyz, rgb, labels })
+    }
+}
+
+/// Sizes `block` to `bytes` and fills it from `reader` (see [`read_up_to`]).
+fn fill_block(reader: &mut impl Read, block: &mut Vec<u8>, bytes: usize) -> std::io::Result<usize> {
+    block.resize(bytes, 0);
+    read_up_to(reader, block)
+}
+
+/// Where x, y, z, the colour and the label lie in a fixed-size binary row
+/// whose colour and label need no check (see `PlyStream::direct_columns`).
+struct DirectColumns {
+    xyz: [(usize, Scalar); 3],
+    little: bool,
+    /// Byte offsets of red, green, blue, and whether they are ushort (÷257).
+    rgb: Option<([usize; 3], bool)>,
+    label: Option<usize>,
+}
+
+impl DirectColumns {
+    /// Appends the rows of `block` to `chunk`'s columns, in parallel. The
+    /// common coordinate types get loops of their own; others decode by type.
+    fn decode(&self, block: &[u8], stride: usize, chunk: &mut SceneChunk) {
+        let rows = || block.par_chunks_exact(stride);
+        let [(ax, kx), (ay, ky), (az, kz)] = self.xyz;
+        let little = self.little;
+        let f64_at = |row: &[u8], at: usize| {
+            let raw: [u8; 8] = row[at..at + 8].try_into().expect("8 bytes");
+            if little { f64::from_le_bytes(raw) } else { f64::from_be_bytes(raw) }
+        };
+        let f32_at = |row: &[u8], at: usize| {
+            let raw: [u8; 4] = row[at..at + 4].try_into().expect("4 bytes");
+            f64::from(if little { f32::from_le_bytes(raw) } else { f32::from_be_bytes(raw) })
+        };
+        match (kx, ky, kz) {
+            (Scalar::F64, Scalar::F64, Scalar::F64) => chunk.xyz.par_extend(rows().map(|r| [f64_at(r, ax), f64_at(r, ay), f64_at(r, az)])),
+            (Scalar::F32, Scalar::F32, Scalar::F32) => chunk.xyz.par_extend(rows().map(|r| [f32_at(r, ax), f32_at(r, ay), f32_at(r, az)])),
+            _ => chunk.xyz.par_extend(rows().map(|r| [kx.decode(&r[ax..], little), ky.decode(&r[ay..], little), kz.decode(&r[az..], little)])),
+        }
+        if let (Some(rgb), Some(([ar, ag, ab], sixteen))) = (chunk.rgb.as_mut(), self.rgb) {
+            if sixteen {
+                let eight = |row: &[u8], at: usize| (Scalar::U16.decode(&row[at..], little) * (1.0 / 257.0)).round() as u8;
+                rgb.par_extend(rows().map(|r| [eight(r, ar), eight(r, ag), eight(r, ab)]));
+            } else {
+                rgb.par_extend(rows().map(|r| [r[ar], r[ag], r[ab]]));
+            }
+        }
+        if let (Some(labels), Some(at)) = (chunk.labels.as_mut(), self.label) {
+            labels.par_extend(rows().map(|r| r[at]));
+        }
     }
 }
 
