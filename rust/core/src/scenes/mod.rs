@@ -21,6 +21,7 @@ pub mod npy;
 pub mod pcd;
 pub mod ply;
 pub mod reader;
+mod records;
 pub mod text;
 
 pub use las::write_las_with_labels;
@@ -170,31 +171,45 @@ impl Scene {
 }
 
 /// The minimum and maximum corners of points, and whether all are finite.
-struct Extent {
-    low: [f64; 3],
-    high: [f64; 3],
-    finite: bool,
+pub(crate) struct Extent {
+    pub(crate) low: [f64; 3],
+    pub(crate) high: [f64; 3],
+    pub(crate) finite: bool,
 }
 
 impl Extent {
-    const EMPTY: Extent = Extent { low: [f64::INFINITY; 3], high: [f64::NEG_INFINITY; 3], finite: true };
+    pub(crate) const EMPTY: Extent = Extent { low: [f64::INFINITY; 3], high: [f64::NEG_INFINITY; 3], finite: true };
 
     fn of(points: &[[f64; 3]]) -> Extent {
         points
             .par_chunks(1 << 16)
             .map(|part| {
                 let mut extent = Extent::EMPTY;
-                for p in part {
-                    for axis in 0..3 {
-                        // min/max skip NaN; the flag catches it and infinities.
-                        extent.low[axis] = extent.low[axis].min(p[axis]);
-                        extent.high[axis] = extent.high[axis].max(p[axis]);
-                    }
-                    extent.finite &= p[0].is_finite() & p[1].is_finite() & p[2].is_finite();
+                for &p in part {
+                    extent.add(p);
                 }
                 extent
             })
             .reduce(|| Extent::EMPTY, Extent::merge)
+    }
+
+    #[inline]
+    pub(crate) fn add(&mut self, p: [f64; 3]) {
+        for axis in 0..3 {
+            // min/max skip NaN; the flag catches it and infinities.
+            self.low[axis] = self.low[axis].min(p[axis]);
+            self.high[axis] = self.high[axis].max(p[axis]);
+        }
+        self.finite &= p[0].is_finite() & p[1].is_finite() & p[2].is_finite();
+    }
+
+    /// The offset a scene of these points shifts by: their minimum, where
+    /// every point is finite and every extent fits float32 (a shifted value
+    /// is at most its axis's extent); `None` otherwise, and
+    /// [`Scene::from_points`] names the bad point.
+    pub(crate) fn offset(&self) -> Option<[f64; 3]> {
+        let fits = (0..3).all(|axis| ((self.high[axis] - self.low[axis]) as f32).is_finite());
+        (self.finite && fits).then_some(self.low)
     }
 
     fn merge(a: Extent, b: Extent) -> Extent {
@@ -203,6 +218,17 @@ impl Extent {
             high: std::array::from_fn(|axis| a.high[axis].max(b.high[axis])),
             finite: a.finite && b.finite,
         }
+    }
+}
+
+impl Scene {
+    /// A scene from columns already shifted by `offset` (see [`records`]).
+    pub(crate) fn from_shifted(path: &Path, format: SceneFormat, offset: [f64; 3], columns: records::ShiftedColumns) -> Result<Scene> {
+        if columns.xyz.is_empty() {
+            return Err(Error::Format { path: path.to_path_buf(), line: None, message: "the file holds no points".into() });
+        }
+        let records::ShiftedColumns { xyz, xy64, rgb, labels, .. } = columns;
+        Ok(Scene { name: scene_name(path), offset, xyz, xy64, rgb, labels, source: path.to_path_buf(), format })
     }
 }
 
@@ -305,7 +331,7 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
             scene.source = path.to_path_buf();
             Ok(scene)
         }
-        SceneFormat::Ply => ply::read_points(path)?.into_scene(path, format),
+        SceneFormat::Ply => ply::read_scene(path),
         SceneFormat::Las | SceneFormat::Laz => las::read_points(path)?.into_scene(path, format),
         SceneFormat::Pcd => pcd::read_points(path)?.into_scene(path, format),
         SceneFormat::Npy => npy::read_points(path)?.into_scene(path, format),

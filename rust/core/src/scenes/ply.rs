@@ -16,12 +16,11 @@
 //! (those after them are never read).
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
-use rayon::prelude::*;
 
-use super::{byte_error, checked_label, point_error, SceneChunk};
+use super::{byte_error, checked_label, point_error, records, SceneChunk};
 use crate::error::{Error, Result};
 use crate::memory;
 use crate::s3dis::parse;
@@ -173,6 +172,8 @@ pub struct PlyStream {
     /// The byte offset of the next row (binary) or the next line number (ascii).
     position: u64,
     buffer: Vec<u8>,
+    /// The two blocks of fixed-size rows (one read while one is decoded).
+    buffers: [Vec<u8>; 2],
 }
 
 fn header_error(path: &Path, line: u64, message: String) -> Error {
@@ -296,7 +297,7 @@ impl PlyStream {
         let vertex = elements[vertex_at].clone();
         let layout = Layout::new(path, &vertex)?;
         let position = if encoding == Encoding::Ascii { header_lines + 1 } else { header_bytes };
-        let mut stream = PlyStream { path: path.to_path_buf(), reader, encoding, vertex, layout, remaining: 0, position, buffer: Vec::new() };
+        let mut stream = PlyStream { path: path.to_path_buf(), reader, encoding, vertex, layout, remaining: 0, position, buffer: Vec::new(), buffers: Default::default() };
         for element in &elements[..vertex_at] {
             stream.skip_element(element)?;
         }
@@ -515,6 +516,7 @@ impl PlyStream {
             Some(_) => return None,
         };
         Some(DirectColumns {
+            stride: self.layout.stride?,
             xyz: self.layout.xyz.map(|i| offsets[i]),
             little: self.encoding == Encoding::BinaryLittleEndian,
             rgb,
@@ -523,49 +525,63 @@ impl PlyStream {
     }
 
     /// Fixed-size binary rows decoded straight into the chunk's columns, in
-    /// parallel over each block of rows, the next block read from the file
-    /// while this one is decoded.
+    /// parallel over each block of rows (see [`records`]).
     fn fixed_rows_direct(&mut self, rows: usize, stride: usize, first_row: u64, columns: &DirectColumns) -> Result<SceneChunk> {
-        let what = || format!("{rows} vertices of {}", self.path.display());
-        let mut chunk = SceneChunk {
-            xyz: memory::try_with_capacity(rows, what)?,
-            rgb: columns.rgb.map(|_| memory::try_with_capacity(rows, what)).transpose()?,
-            labels: columns.label.map(|_| memory::try_with_capacity(rows, what)).transpose()?,
-        };
-        let block_rows = ((4 << 20) / stride).max(1);
-        let count = self.vertex.count;
-        let mut current = std::mem::take(&mut self.buffer);
-        let mut next = Vec::new();
-        let mut n = block_rows.min(rows);
-        let got = fill_block(&mut self.reader, &mut current, n * stride).map_err(|e| Error::io(&self.path, e))?;
-        self.position += got as u64;
-        if got < n * stride {
-            self.buffer = current;
-            return Err(self.ends_early("vertex", first_row + (got / stride) as u64, count));
+        let mut chunk = records::empty_chunk(columns, rows, || format!("{rows} vertices of {}", self.path.display()))?;
+        let mut buffers = std::mem::take(&mut self.buffers);
+        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| records::append_chunk(columns, block, &mut chunk));
+        self.buffers = buffers;
+        let got = read.map_err(|e| Error::io(&self.path, e))?;
+        self.position += got;
+        if got < (rows * stride) as u64 {
+            return Err(self.ends_early("vertex", first_row + got / stride as u64, self.vertex.count));
         }
-        let mut done = 0;
-        loop {
-            let rest = block_rows.min(rows - done - n);
-            let reader = &mut self.reader;
-            let (got, ()) = rayon::join(
-                || if rest > 0 { fill_block(reader, &mut next, rest * stride) } else { Ok(0) },
-                || columns.decode(&current, stride, &mut chunk),
-            );
-            done += n;
-            if rest == 0 {
-                break;
-            }
-            let got = got.map_err(|e| Error::io(&self.path, e))?;
-            self.position += got as u64;
-            if got < rest * stride {
-                self.buffer = current;
-                return Err(self.ends_early("vertex", first_row + (done + got / stride) as u64, count));
-            }
-            std::mem::swap(&mut current, &mut next);
-            n = rest;
-        }
-        self.buffer = current;
         Ok(chunk)
+    }
+
+    /// The whole scene of a file whose vertex rows are fixed-size binary
+    /// with colour and label needing no check, in two passes over the rows
+    /// (the minimum corner, then the shifted columns); `None` for any
+    /// other file, read through [`PlyStream::read_chunk`] instead.
+    fn read_scene_in_two_passes(&mut self) -> Result<Option<super::Scene>> {
+        let (Some(stride), Some(columns)) = (self.layout.stride, self.direct_columns()) else { return Ok(None) };
+        let Ok(rows) = usize::try_from(self.remaining) else { return Ok(None) };
+        if self.remaining != self.vertex.count {
+            return Ok(None);
+        }
+        let start = self.position;
+        let mut extent = super::Extent::EMPTY;
+        let mut buffers = std::mem::take(&mut self.buffers);
+        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| extent = super::Extent::merge(std::mem::replace(&mut extent, super::Extent::EMPTY), records::block_extent(&columns, block)));
+        let got = read.map_err(|e| Error::io(&self.path, e))?;
+        if got < (rows * stride) as u64 {
+            self.position = start + got;
+            return Err(self.ends_early("vertex", got / stride as u64, self.vertex.count));
+        }
+        // A non-finite point or an extent beyond float32: the general path names it.
+        let Some(offset) = extent.offset() else {
+            self.rewind_to(start)?;
+            return Ok(None);
+        };
+        self.rewind_to(start)?;
+        let mut shifted = records::ShiftedColumns::zeroed(&columns, rows, || format!("the {rows} vertices of {}", self.path.display()))?;
+        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| shifted.append(&columns, block, offset));
+        self.buffers = buffers;
+        let got = read.map_err(|e| Error::io(&self.path, e))?;
+        self.position = start + got;
+        if got < (rows * stride) as u64 {
+            return Err(self.ends_early("vertex", got / stride as u64, self.vertex.count));
+        }
+        self.remaining = 0;
+        debug_assert_eq!(shifted.filled(), rows);
+        super::Scene::from_shifted(&self.path, super::SceneFormat::Ply, offset, shifted).map(Some)
+    }
+
+    /// Goes back to byte `start` of the file (the first vertex row).
+    fn rewind_to(&mut self, start: u64) -> Result<()> {
+        self.reader.seek(SeekFrom::Start(start)).map_err(|e| Error::io(&self.path, e))?;
+        self.position = start;
+        Ok(())
     }
 
     fn fixed_rows(&mut self, rows: usize, stride: usize, first_row: u64, values: &mut Vec<[f64; 7]>) -> Result<()> {
@@ -678,15 +694,10 @@ impl PlyStream {
     }
 }
 
-/// Sizes `block` to `bytes` and fills it from `reader` (see [`read_up_to`]).
-fn fill_block(reader: &mut impl Read, block: &mut Vec<u8>, bytes: usize) -> std::io::Result<usize> {
-    block.resize(bytes, 0);
-    read_up_to(reader, block)
-}
-
 /// Where x, y, z, the colour and the label lie in a fixed-size binary row
 /// whose colour and label need no check (see `PlyStream::direct_columns`).
 struct DirectColumns {
+    stride: usize,
     xyz: [(usize, Scalar); 3],
     little: bool,
     /// Byte offsets of red, green, blue, and whether they are ushort (÷257).
@@ -695,36 +706,56 @@ struct DirectColumns {
 }
 
 impl DirectColumns {
-    /// Appends the rows of `block` to `chunk`'s columns, in parallel. The
-    /// common coordinate types get loops of their own; others decode by type.
-    fn decode(&self, block: &[u8], stride: usize, chunk: &mut SceneChunk) {
-        let rows = || block.par_chunks_exact(stride);
+    #[inline(always)]
+    fn f64_at(&self, row: &[u8], at: usize) -> f64 {
+        let raw: [u8; 8] = row[at..at + 8].try_into().expect("8 bytes");
+        if self.little { f64::from_le_bytes(raw) } else { f64::from_be_bytes(raw) }
+    }
+
+    #[inline(always)]
+    fn f32_at(&self, row: &[u8], at: usize) -> f64 {
+        let raw: [u8; 4] = row[at..at + 4].try_into().expect("4 bytes");
+        f64::from(if self.little { f32::from_le_bytes(raw) } else { f32::from_be_bytes(raw) })
+    }
+}
+
+impl records::RecordLayout for DirectColumns {
+    fn record_len(&self) -> usize {
+        self.stride
+    }
+
+    /// The common coordinate types have loads of their own; others decode by type.
+    #[inline(always)]
+    fn xyz(&self, row: &[u8]) -> [f64; 3] {
         let [(ax, kx), (ay, ky), (az, kz)] = self.xyz;
-        let little = self.little;
-        let f64_at = |row: &[u8], at: usize| {
-            let raw: [u8; 8] = row[at..at + 8].try_into().expect("8 bytes");
-            if little { f64::from_le_bytes(raw) } else { f64::from_be_bytes(raw) }
-        };
-        let f32_at = |row: &[u8], at: usize| {
-            let raw: [u8; 4] = row[at..at + 4].try_into().expect("4 bytes");
-            f64::from(if little { f32::from_le_bytes(raw) } else { f32::from_be_bytes(raw) })
-        };
         match (kx, ky, kz) {
-            (Scalar::F64, Scalar::F64, Scalar::F64) => chunk.xyz.par_extend(rows().map(|r| [f64_at(r, ax), f64_at(r, ay), f64_at(r, az)])),
-            (Scalar::F32, Scalar::F32, Scalar::F32) => chunk.xyz.par_extend(rows().map(|r| [f32_at(r, ax), f32_at(r, ay), f32_at(r, az)])),
-            _ => chunk.xyz.par_extend(rows().map(|r| [kx.decode(&r[ax..], little), ky.decode(&r[ay..], little), kz.decode(&r[az..], little)])),
+            (Scalar::F64, Scalar::F64, Scalar::F64) => [self.f64_at(row, ax), self.f64_at(row, ay), self.f64_at(row, az)],
+            (Scalar::F32, Scalar::F32, Scalar::F32) => [self.f32_at(row, ax), self.f32_at(row, ay), self.f32_at(row, az)],
+            _ => [kx.decode(&row[ax..], self.little), ky.decode(&row[ay..], self.little), kz.decode(&row[az..], self.little)],
         }
-        if let (Some(rgb), Some(([ar, ag, ab], sixteen))) = (chunk.rgb.as_mut(), self.rgb) {
-            if sixteen {
-                let eight = |row: &[u8], at: usize| (Scalar::U16.decode(&row[at..], little) * (1.0 / 257.0)).round() as u8;
-                rgb.par_extend(rows().map(|r| [eight(r, ar), eight(r, ag), eight(r, ab)]));
-            } else {
-                rgb.par_extend(rows().map(|r| [r[ar], r[ag], r[ab]]));
-            }
+    }
+
+    fn has_rgb(&self) -> bool {
+        self.rgb.is_some()
+    }
+
+    #[inline(always)]
+    fn rgb(&self, row: &[u8]) -> [u8; 3] {
+        let Some((at, sixteen)) = self.rgb else { return [0; 3] };
+        if sixteen {
+            at.map(|at| (Scalar::U16.decode(&row[at..], self.little) * (1.0 / 257.0)).round() as u8)
+        } else {
+            at.map(|at| row[at])
         }
-        if let (Some(labels), Some(at)) = (chunk.labels.as_mut(), self.label) {
-            labels.par_extend(rows().map(|r| r[at]));
-        }
+    }
+
+    fn has_labels(&self) -> bool {
+        self.label.is_some()
+    }
+
+    #[inline(always)]
+    fn label(&self, row: &[u8]) -> u8 {
+        self.label.map_or(0, |at| row[at])
     }
 }
 
@@ -740,6 +771,17 @@ fn read_up_to(reader: &mut impl Read, out: &mut [u8]) -> std::io::Result<usize> 
         }
     }
     Ok(got)
+}
+
+/// Reads a PLY file's scene: fixed-size binary rows in two passes over the
+/// file, other files through their points.
+pub fn read_scene(path: &Path) -> Result<super::Scene> {
+    let mut stream = PlyStream::open(path)?;
+    if let Some(scene) = stream.read_scene_in_two_passes()? {
+        return Ok(scene);
+    }
+    let count = usize::try_from(stream.len()).unwrap_or(usize::MAX);
+    stream.read_chunk(count)?.unwrap_or_default().into_scene(path, super::SceneFormat::Ply)
 }
 
 /// Reads every vertex of a PLY file.

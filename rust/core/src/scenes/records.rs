@@ -1,0 +1,202 @@
+//! Fixed-size binary point records — uncompressed LAS, binary PLY without
+//! list properties — read from the file in blocks and decoded into a scene's
+//! columns in parallel.
+//!
+//! Both formats store a point as a record of the same length at fixed byte
+//! offsets, so a block of records decodes in parallel with no per-point
+//! state. A whole scene is made in two passes over the file (the minimum
+//! corner first, then the shifted columns): reading the file twice through
+//! one small buffer costs less than building the float64 points in memory
+//! and reading them back (fresh memory is paid for in page faults, at every
+//! read of a scan).
+
+use std::io::Read;
+
+use rayon::prelude::*;
+
+use super::SceneChunk;
+
+/// Bytes of records read per block.
+const BLOCK_BYTES: usize = 4 << 20;
+
+/// How one record gives a point's coordinates, colour and label.
+pub(crate) trait RecordLayout: Sync {
+    /// Bytes per record.
+    fn record_len(&self) -> usize;
+    /// x, y, z in the scan's own float64 coordinates.
+    fn xyz(&self, record: &[u8]) -> [f64; 3];
+    fn has_rgb(&self) -> bool;
+    /// The colour, 0-255 (called only where `has_rgb`).
+    fn rgb(&self, record: &[u8]) -> [u8; 3];
+    fn has_labels(&self) -> bool;
+    /// The label (called only where `has_labels`).
+    fn label(&self, record: &[u8]) -> u8;
+}
+
+/// Reads `count` records of `record_len` bytes from `reader` in blocks of
+/// about 4 MiB, calling `visit` on each block in order; the next block is
+/// read while `visit` works on the last. `buffers` are kept by the caller so
+/// a stream reuses them. Returns the bytes read: fewer than
+/// `count * record_len` when the reader ends first (the caller reports the
+/// truncation; the whole records read so far have been visited).
+pub(crate) fn read_blocks<R: Read + Send>(
+    reader: &mut R,
+    count: usize,
+    record_len: usize,
+    buffers: &mut [Vec<u8>; 2],
+    mut visit: impl FnMut(&[u8]) + Send,
+) -> std::io::Result<u64> {
+    let block_records = (BLOCK_BYTES / record_len).max(1);
+    let [current, next] = buffers;
+    let mut n = block_records.min(count);
+    let mut total = fill(reader, current, n * record_len)?;
+    let mut done = 0;
+    loop {
+        let whole = current.len() - current.len() % record_len;
+        if whole < n * record_len {
+            visit(&current[..whole]);
+            return Ok(total as u64);
+        }
+        let rest = block_records.min(count - done - n);
+        let (got, ()) = rayon::join(|| if rest > 0 { fill(reader, next, rest * record_len) } else { Ok(0) }, || visit(current));
+        done += n;
+        if rest == 0 {
+            return Ok(total as u64);
+        }
+        total += got?;
+        std::mem::swap(current, next);
+        n = rest;
+    }
+}
+
+/// Fills `block` with up to `bytes` from `reader`; `block` is cut to what
+/// was read.
+fn fill(reader: &mut impl Read, block: &mut Vec<u8>, bytes: usize) -> std::io::Result<usize> {
+    block.resize(bytes, 0);
+    let mut got = 0;
+    while got < bytes {
+        match reader.read(&mut block[got..]) {
+            Ok(0) => break,
+            Ok(n) => got += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    block.truncate(got);
+    Ok(got)
+}
+
+fn records<'a>(layout: &impl RecordLayout, block: &'a [u8]) -> rayon::slice::ChunksExact<'a, u8> {
+    block.par_chunks_exact(layout.record_len())
+}
+
+/// Appends a block's points, in their own float64 coordinates, to `chunk`.
+pub(crate) fn append_chunk(layout: &impl RecordLayout, block: &[u8], chunk: &mut SceneChunk) {
+    chunk.xyz.par_extend(records(layout, block).map(|r| layout.xyz(r)));
+    if let Some(rgb) = chunk.rgb.as_mut() {
+        rgb.par_extend(records(layout, block).map(|r| layout.rgb(r)));
+    }
+    if let Some(labels) = chunk.labels.as_mut() {
+        labels.par_extend(records(layout, block).map(|r| layout.label(r)));
+    }
+}
+
+/// An empty chunk with room for `count` points and the columns `layout` has.
+pub(crate) fn empty_chunk(layout: &impl RecordLayout, count: usize, what: impl Fn() -> String) -> crate::error::Result<SceneChunk> {
+    use crate::memory::try_with_capacity;
+    Ok(SceneChunk {
+        xyz: try_with_capacity(count, &what)?,
+        rgb: if layout.has_rgb() { Some(try_with_capacity(count, &what)?) } else { None },
+        labels: if layout.has_labels() { Some(try_with_capacity(count, &what)?) } else { None },
+    })
+}
+
+/// The extent of a block's points (see [`super::Extent`]).
+pub(crate) fn block_extent(layout: &impl RecordLayout, block: &[u8]) -> super::Extent {
+    block
+        .par_chunks(layout.record_len() * (1 << 14))
+        .map(|part| {
+            let mut extent = super::Extent::EMPTY;
+            for record in part.chunks_exact(layout.record_len()) {
+                extent.add(layout.xyz(record));
+            }
+            extent
+        })
+        .reduce(|| super::Extent::EMPTY, super::Extent::merge)
+}
+
+/// The columns of a scene being made from records (second pass), filled
+/// block by block.
+pub(crate) struct ShiftedColumns {
+    pub xyz: Vec<[f32; 3]>,
+    pub xy64: Vec<[f64; 2]>,
+    pub rgb: Option<Vec<[u8; 3]>>,
+    pub labels: Option<Vec<u8>>,
+    /// Points written so far.
+    filled: usize,
+}
+
+/// Points a parallel task decodes at a time.
+const TASK_POINTS: usize = 1 << 13;
+
+impl ShiftedColumns {
+    /// Zeroed columns for `count` points. Zeroed memory comes from the
+    /// allocator untouched (calloc), so its pages are first touched by the
+    /// parallel pass that fills them, not by a serial one.
+    pub(crate) fn zeroed(layout: &impl RecordLayout, count: usize, what: impl Fn() -> String) -> crate::error::Result<ShiftedColumns> {
+        let per_point = 12 + 16 + if layout.has_rgb() { 3 } else { 0 } + usize::from(layout.has_labels());
+        crate::memory::check_request::<u8>(count.saturating_mul(per_point), what)?;
+        Ok(ShiftedColumns {
+            xyz: vec![[0.0; 3]; count],
+            xy64: vec![[0.0; 2]; count],
+            rgb: layout.has_rgb().then(|| vec![[0; 3]; count]),
+            labels: layout.has_labels().then(|| vec![0; count]),
+            filled: 0,
+        })
+    }
+
+    /// Points written so far.
+    pub(crate) fn filled(&self) -> usize {
+        self.filled
+    }
+
+    /// Writes a block's points after those written, shifted by `offset` in
+    /// float64 (then cast to float32 for `xyz`), with their colours and
+    /// labels: one decode per point, in parallel over runs of points.
+    pub(crate) fn append(&mut self, layout: &impl RecordLayout, block: &[u8], offset: [f64; 3]) {
+        let stride = layout.record_len();
+        let n = (block.len() / stride).min(self.xyz.len() - self.filled);
+        let range = self.filled..self.filled + n;
+        self.filled += n;
+        let block = &block[..n * stride];
+        let mut rgb: Vec<&mut [[u8; 3]]> = match self.rgb.as_mut() {
+            Some(rgb) => rgb[range.clone()].chunks_mut(TASK_POINTS).collect(),
+            None => Vec::new(),
+        };
+        let mut labels: Vec<&mut [u8]> = match self.labels.as_mut() {
+            Some(labels) => labels[range.clone()].chunks_mut(TASK_POINTS).collect(),
+            None => Vec::new(),
+        };
+        rgb.resize_with(n.div_ceil(TASK_POINTS), Default::default);
+        labels.resize_with(n.div_ceil(TASK_POINTS), Default::default);
+        block
+            .par_chunks(stride * TASK_POINTS)
+            .zip(self.xyz[range.clone()].par_chunks_mut(TASK_POINTS))
+            .zip(self.xy64[range].par_chunks_mut(TASK_POINTS))
+            .zip(rgb.par_iter_mut().zip(labels.par_iter_mut()))
+            .for_each(|(((records, xyz), xy64), (rgb, labels))| {
+                for (k, record) in records.chunks_exact(stride).enumerate() {
+                    let p = layout.xyz(record);
+                    let shifted = [p[0] - offset[0], p[1] - offset[1], p[2] - offset[2]];
+                    xyz[k] = shifted.map(|v| v as f32);
+                    xy64[k] = [shifted[0], shifted[1]];
+                }
+                for (out, record) in rgb.iter_mut().zip(records.chunks_exact(stride)) {
+                    *out = layout.rgb(record);
+                }
+                for (out, record) in labels.iter_mut().zip(records.chunks_exact(stride)) {
+                    *out = layout.label(record);
+                }
+            });
+    }
+}
