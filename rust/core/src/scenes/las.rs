@@ -10,10 +10,14 @@
 //! Points are read a chunk at a time ([`LasStream`]), so a scan larger than
 //! memory streams.
 
+use std::fs::File;
+use std::io::{Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
-use super::{byte_error, SceneChunk};
+use rayon::prelude::*;
+
+use super::{byte_error, records, Extent, Scene, SceneChunk, SceneFormat};
 use crate::error::{Error, Result};
 use crate::memory;
 use crate::s3dis::store;
@@ -102,41 +106,157 @@ impl Drop for DecodeThread {
     }
 }
 
+/// Where a point record's fields lie, and the first chunk's decisions:
+/// the [`records::RecordLayout`] of LAS point formats 0-10.
+#[derive(Debug, Clone, Copy)]
+struct LasLayout {
+    record_len: usize,
+    scale: [f64; 3],
+    offset: [f64; 3],
+    /// Byte offset of red, green, blue (u16 each), where the format has colour.
+    rgb_at: Option<usize>,
+    /// The classification's byte, and the bits of it that are the class.
+    class_at: usize,
+    class_mask: u8,
+    decisions: Decisions,
+}
+
+impl LasLayout {
+    fn new(header: &las::Header) -> LasLayout {
+        let format = header.point_format();
+        let t = header.transforms();
+        // X Y Z, intensity, flags (2 bytes, or 3 extended), scan angle and
+        // user data (2, or 3 extended), point source ID: 20 or 22 bytes;
+        // then GPS time (8) where present, then colour (LAS 1.4 R15, 2.6).
+        let base = if format.is_extended { 22 } else { 20 };
+        let rgb_at = format.has_color.then_some(base + if format.has_gps_time { 8 } else { 0 });
+        let (class_at, class_mask) = if format.is_extended { (16, 0xff) } else { (15, 0b0001_1111) };
+        LasLayout {
+            record_len: usize::from(format.len()),
+            scale: [t.x.scale, t.y.scale, t.z.scale],
+            offset: [t.x.offset, t.y.offset, t.z.offset],
+            rgb_at,
+            class_at,
+            class_mask,
+            decisions: Decisions { divide_colour: false, labelled: false },
+        }
+    }
+
+    /// The decisions the records of `block` call for: colour above 255
+    /// (16-bit, divided by 257), a class other than 0 (labelled).
+    fn decide(&self, block: &[u8]) -> Decisions {
+        let rgb_at = self.rgb_at;
+        block
+            .par_chunks_exact(self.record_len)
+            .fold(
+                || Decisions { divide_colour: false, labelled: false },
+                |mut d, r| {
+                    if let Some(at) = rgb_at {
+                        let high = r[at + 1] | r[at + 3] | r[at + 5];
+                        d.divide_colour |= high != 0;
+                    }
+                    d.labelled |= r[self.class_at] & self.class_mask != 0;
+                    d
+                },
+            )
+            .reduce(|| Decisions { divide_colour: false, labelled: false }, Decisions::or)
+    }
+}
+
+impl records::RecordLayout for LasLayout {
+    fn record_len(&self) -> usize {
+        self.record_len
+    }
+
+    /// The header's transform of each coordinate (`las::Transform::direct`).
+    #[inline(always)]
+    fn xyz(&self, r: &[u8]) -> [f64; 3] {
+        let raw = |at: usize| f64::from(i32::from_le_bytes([r[at], r[at + 1], r[at + 2], r[at + 3]]));
+        [self.scale[0] * raw(0) + self.offset[0], self.scale[1] * raw(4) + self.offset[1], self.scale[2] * raw(8) + self.offset[2]]
+    }
+
+    fn has_rgb(&self) -> bool {
+        self.rgb_at.is_some()
+    }
+
+    #[inline(always)]
+    fn rgb(&self, r: &[u8]) -> [u8; 3] {
+        let Some(at) = self.rgb_at else { return [0; 3] };
+        let divide = self.decisions.divide_colour;
+        let eight = |at: usize| {
+            let v = u16::from_le_bytes([r[at], r[at + 1]]);
+            if divide { records::sixteen_to_eight(v) } else { v.min(255) as u8 }
+        };
+        [eight(at), eight(at + 2), eight(at + 4)]
+    }
+
+    fn has_labels(&self) -> bool {
+        self.decisions.labelled
+    }
+
+    #[inline(always)]
+    fn label(&self, r: &[u8]) -> u8 {
+        r[self.class_at] & self.class_mask
+    }
+}
+
+impl Decisions {
+    fn or(a: Decisions, b: Decisions) -> Decisions {
+        Decisions { divide_colour: a.divide_colour || b.divide_colour, labelled: a.labelled || b.labelled }
+    }
+}
+
+/// Where the point records come from.
+enum Points {
+    /// Uncompressed LAS: the records read straight from the file, in blocks
+    /// (the two buffers: one read while one is decoded).
+    Raw { file: File, start: u64, buffers: [Vec<u8>; 2] },
+    /// LAZ: decompressed by the las crate's codec on its thread.
+    Laz(DecodeThread),
+}
+
 /// A LAS/LAZ file's points, read a chunk at a time.
 pub struct LasStream {
     path: PathBuf,
-    decoder: DecodeThread,
+    points: Points,
     header: las::Header,
+    layout: LasLayout,
     total: u64,
     read: u64,
-    decisions: Option<Decisions>,
+    decided: bool,
 }
 
 impl LasStream {
     /// Opens `path` and reads its header; a header announcing more points
     /// than an uncompressed file holds is a truncated file, refused here.
     pub fn open(path: &Path) -> Result<LasStream> {
-        let (decoder, header) = DecodeThread::start(path)?;
+        let header = las::Reader::from_path(path).map_err(|e| las_error(path, e))?.header().clone();
         let total = header.number_of_points();
-        let format = header.point_format();
-        if !format.is_compressed {
-            let raw = header.clone().into_raw().map_err(|e| las_error(path, e))?;
-            let needed = u128::from(raw.offset_to_point_data) + u128::from(total) * u128::from(format.len());
-            let size = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+        let format = *header.point_format();
+        let points = if format.is_compressed {
+            Points::Laz(DecodeThread::start(path)?.0)
+        } else {
+            let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+            let raw = las::raw::Header::read_from(&mut file).map_err(|e| las_error(path, e))?;
+            let start = u64::from(raw.offset_to_point_data);
+            let needed = u128::from(start) + u128::from(total) * u128::from(format.len());
+            let size = file.metadata().map_err(|e| Error::io(path, e))?.len();
             if u128::from(size) < needed {
-                let whole = (u128::from(size).saturating_sub(u128::from(raw.offset_to_point_data))) / u128::from(format.len().max(1));
+                let whole = (u128::from(size).saturating_sub(u128::from(start))) / u128::from(format.len().max(1));
                 return Err(byte_error(
                     path,
                     size,
                     format!(
-                        "the file ends early: the header announces {total} points of {} bytes from byte {}, {needed} bytes in all, but the file has {size} (only {whole} whole points); it is truncated",
+                        "the file ends early: the header announces {total} points of {} bytes from byte {start}, {needed} bytes in all, but the file has {size} (only {whole} whole points); it is truncated",
                         format.len(),
-                        raw.offset_to_point_data
                     ),
                 ));
             }
-        }
-        Ok(LasStream { path: path.to_path_buf(), decoder, header, total, read: 0, decisions: None })
+            file.seek(SeekFrom::Start(start)).map_err(|e| Error::io(path, e))?;
+            Points::Raw { file, start, buffers: Default::default() }
+        };
+        let layout = LasLayout::new(&header);
+        Ok(LasStream { path: path.to_path_buf(), points, header, layout, total, read: 0, decided: false })
     }
 
     /// Points in the file, as the header says.
@@ -158,6 +278,14 @@ impl LasStream {
         ([b.min.x, b.min.y, b.min.z], [b.max.x, b.max.y, b.max.z])
     }
 
+    fn truncated(&self, after: u64) -> Error {
+        Error::Format {
+            path: self.path.clone(),
+            line: None,
+            message: format!("the file ends after point {after} of the {} its header announces: it is truncated", self.total),
+        }
+    }
+
     /// The next `max_points` points (fewer at the end), or `None` once all
     /// have been read.
     pub fn read_chunk(&mut self, max_points: usize) -> Result<Option<SceneChunk>> {
@@ -170,37 +298,102 @@ impl LasStream {
             format!("{n} points of {}", self.path.display())
         })?;
         let first = self.read;
-        let data = self.decoder.read_points(&self.path, n)?.map_err(|e| match las_error(&self.path, e) {
-            Error::Format { path, line, message } => Error::Format {
-                path,
-                line,
-                message: format!("{message} (reading points {first}-{} of the {} the header announces)", first + n - 1, self.total),
-            },
-            other => other,
-        })?;
-        if (data.len() as u64) < n {
-            return Err(Error::Format {
-                path: self.path.clone(),
-                line: None,
-                message: format!("the file ends after point {} of the {} its header announces: it is truncated", first + data.len() as u64, self.total),
-            });
-        }
+        let count = n as usize;
+        let what = || format!("{n} points of {}", self.path.display());
+        let chunk = match &mut self.points {
+            Points::Raw { file, buffers, .. } => {
+                let layout = &mut self.layout;
+                if !self.decided {
+                    // The first chunk's decisions, before its colours and
+                    // labels are decoded: one more reading of its records.
+                    let mut decisions = Decisions { divide_colour: false, labelled: false };
+                    let here = file.stream_position().map_err(|e| Error::io(&self.path, e))?;
+                    records::read_blocks(file, count, layout.record_len, buffers, |block| decisions = Decisions::or(decisions, layout.decide(block)))
+                        .map_err(|e| Error::io(&self.path, e))?;
+                    file.seek(SeekFrom::Start(here)).map_err(|e| Error::io(&self.path, e))?;
+                    layout.decisions = decisions;
+                    self.decided = true;
+                }
+                let layout = *layout;
+                let mut chunk = records::empty_chunk(&layout, count, what)?;
+                let got = records::read_blocks(file, count, layout.record_len, buffers, |block| records::append_chunk(&layout, block, &mut chunk))
+                    .map_err(|e| Error::io(&self.path, e))?;
+                if got < n * record {
+                    return Err(self.truncated(first + got / record));
+                }
+                chunk
+            }
+            Points::Laz(decoder) => {
+                let data = decoder.read_points(&self.path, n)?.map_err(|e| match las_error(&self.path, e) {
+                    Error::Format { path, line, message } => Error::Format {
+                        path,
+                        line,
+                        message: format!("{message} (reading points {first}-{} of the {} the header announces)", first + n - 1, self.total),
+                    },
+                    other => other,
+                })?;
+                if (data.len() as u64) < n {
+                    return Err(self.truncated(first + data.len() as u64));
+                }
+                if !self.decided {
+                    self.layout.decisions = self.layout.decide(data.raw_bytes());
+                    self.decided = true;
+                }
+                let mut chunk = records::empty_chunk(&self.layout, count, what)?;
+                records::append_chunk(&self.layout, data.raw_bytes(), &mut chunk);
+                chunk
+            }
+        };
         self.read += n;
-        let xyz: Vec<[f64; 3]> = data.x().zip(data.y()).zip(data.z()).map(|((x, y), z)| [x, y, z]).collect();
-        let decisions = *self.decisions.get_or_insert_with(|| Decisions {
-            divide_colour: data.rgb().is_some_and(|mut rgb| rgb.any(|(r, g, b)| r.max(g).max(b) > 255)),
-            labelled: data.classification().any(|c| c != 0),
-        });
-        let rgb = data.rgb().map(|rgb| {
-            rgb.map(|(r, g, b)| {
-                let eight = |v: u16| if decisions.divide_colour { ((f64::from(v) / 257.0).round()) as u8 } else { v.min(255) as u8 };
-                [eight(r), eight(g), eight(b)]
-            })
-            .collect()
-        });
-        let labels = decisions.labelled.then(|| data.classification().collect());
-        Ok(Some(SceneChunk { xyz, rgb, labels }))
+        Ok(Some(chunk))
     }
+
+    /// The whole scene of an uncompressed file in two passes over its
+    /// records (the minimum corner and the first chunk's decisions, then the
+    /// shifted columns); `None` for LAZ, or where a point is bad (the
+    /// general path names it).
+    fn read_scene_in_two_passes(&mut self, format: SceneFormat) -> Result<Option<Scene>> {
+        let Points::Raw { file, start, buffers } = &mut self.points else { return Ok(None) };
+        let (Ok(count), 0) = (usize::try_from(self.total), self.read) else { return Ok(None) };
+        let start = *start;
+        let mut layout = self.layout;
+        let record = layout.record_len;
+        let mut extent = Extent::EMPTY;
+        let mut decisions = Decisions { divide_colour: false, labelled: false };
+        let mut seen = 0usize;
+        let got = records::read_blocks(file, count, record, buffers, |block| {
+            // Decisions from the first chunk, as a stream of chunks of
+            // CHUNK_POINTS would make them.
+            let first = block.len().min(CHUNK_POINTS.saturating_sub(seen) * record);
+            let (part, ()) = rayon::join(|| layout.decide(&block[..first]), || extent = Extent::merge(std::mem::replace(&mut extent, Extent::EMPTY), records::block_extent(&layout, block)));
+            decisions = Decisions::or(decisions, part);
+            seen += block.len() / record;
+        })
+        .map_err(|e| Error::io(&self.path, e))?;
+        file.seek(SeekFrom::Start(start)).map_err(|e| Error::io(&self.path, e))?;
+        if got < (count * record) as u64 {
+            return Err(self.truncated(got / record as u64));
+        }
+        let Some(offset) = extent.offset() else { return Ok(None) };
+        layout.decisions = decisions;
+        let mut shifted = records::ShiftedColumns::zeroed(&layout, count, || format!("the {count} points of {}", self.path.display()))?;
+        let got = records::read_blocks(file, count, record, buffers, |block| shifted.append(&layout, block, offset)).map_err(|e| Error::io(&self.path, e))?;
+        if got < (count * record) as u64 {
+            return Err(self.truncated(got / record as u64));
+        }
+        self.read = self.total;
+        Scene::from_shifted(&self.path, format, offset, shifted).map(Some)
+    }
+}
+
+/// Reads a LAS/LAZ file's scene: uncompressed files in two passes over
+/// their records, LAZ (and files with a bad point) through their points.
+pub fn read_scene(path: &Path, format: SceneFormat) -> Result<Scene> {
+    let mut stream = LasStream::open(path)?;
+    if let Some(scene) = stream.read_scene_in_two_passes(format)? {
+        return Ok(scene);
+    }
+    read_points(path)?.into_scene(path, format)
 }
 
 /// Reads every point of a LAS/LAZ file.

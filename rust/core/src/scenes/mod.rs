@@ -332,7 +332,7 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
             Ok(scene)
         }
         SceneFormat::Ply => ply::read_scene(path),
-        SceneFormat::Las | SceneFormat::Laz => las::read_points(path)?.into_scene(path, format),
+        SceneFormat::Las | SceneFormat::Laz => las::read_scene(path, format),
         SceneFormat::Pcd => pcd::read_points(path)?.into_scene(path, format),
         SceneFormat::Npy => npy::read_points(path)?.into_scene(path, format),
         SceneFormat::Text => text::read_points(path)?.into_scene(path, format),

@@ -743,7 +743,7 @@ impl records::RecordLayout for DirectColumns {
     fn rgb(&self, row: &[u8]) -> [u8; 3] {
         let Some((at, sixteen)) = self.rgb else { return [0; 3] };
         if sixteen {
-            at.map(|at| (Scalar::U16.decode(&row[at..], self.little) * (1.0 / 257.0)).round() as u8)
+            at.map(|at| records::sixteen_to_eight(if self.little { u16::from_le_bytes([row[at], row[at + 1]]) } else { u16::from_be_bytes([row[at], row[at + 1]]) }))
         } else {
             at.map(|at| row[at])
         }

@@ -33,6 +33,14 @@ pub(crate) trait RecordLayout: Sync {
     fn label(&self, record: &[u8]) -> u8;
 }
 
+/// A 16-bit colour value as 8 bits: v / 257 rounded to the nearest (65535
+/// becomes 255), in integers: v / 257 is never a half (257 is odd), so
+/// rounding it is flooring (2v + 257) / 514.
+#[inline(always)]
+pub(crate) fn sixteen_to_eight(v: u16) -> u8 {
+    ((2 * u32::from(v) + 257) / 514) as u8
+}
+
 /// Reads `count` records of `record_len` bytes from `reader` in blocks of
 /// about 4 MiB, calling `visit` on each block in order; the next block is
 /// read while `visit` works on the last. `buffers` are kept by the caller so
@@ -198,5 +206,18 @@ impl ShiftedColumns {
                     *out = layout.label(record);
                 }
             });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sixteen_bit_colour_rounds_as_float64_division_does() {
+        for v in 0..=u16::MAX {
+            assert_eq!(sixteen_to_eight(v), (f64::from(v) / 257.0).round() as u8, "{v}");
+            assert_eq!(sixteen_to_eight(v), (f64::from(v) * (1.0 / 257.0)).round() as u8, "{v}");
+        }
     }
 }
