@@ -7,7 +7,7 @@ use std::sync::Mutex;
 
 use contextnet3d_core::scenes::{self, Scene, SceneChunk, SceneReader};
 use numpy::ndarray::Array1;
-use numpy::{IntoPyArray, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -36,6 +36,47 @@ fn scene_dict(py: Python<'_>, scene: Scene) -> PyResult<Bound<'_, PyDict>> {
     Ok(dict)
 }
 
+/// A scene read in two passes, its columns allocated by numpy (which asks
+/// for huge pages for large arrays: far fewer page faults than Rust's
+/// allocator gives, the largest cost of a big read) and filled without the GIL.
+fn two_pass_scene_dict(py: Python<'_>, two_pass: scenes::TwoPassScene) -> PyResult<Bound<'_, PyDict>> {
+    let shape = two_pass.shape();
+    let n = shape.count;
+    let xyz = PyArray2::<f32>::zeros(py, [n, 3], false);
+    let xy64 = PyArray2::<f64>::zeros(py, [n, 2], false);
+    let rgb = shape.rgb.then(|| PyArray2::<u8>::zeros(py, [n, 3], false));
+    let labels = shape.labels.then(|| PyArray1::<u8>::zeros(py, n, false));
+    let dict = PyDict::new(py);
+    dict.set_item("name", two_pass.name())?;
+    dict.set_item("offset", Array1::from(two_pass.offset().to_vec()).into_pyarray(py))?;
+    dict.set_item("source", two_pass.path().to_path_buf())?;
+    dict.set_item("format", two_pass.format().as_str())?;
+    {
+        let mut xyz_rw = xyz.readwrite();
+        let mut xy64_rw = xy64.readwrite();
+        let mut rgb_rw = rgb.as_ref().map(|a| a.readwrite());
+        let mut labels_rw = labels.as_ref().map(|a| a.readwrite());
+        let columns = scenes::ColumnsMut {
+            xyz: bytemuck::cast_slice_mut(xyz_rw.as_slice_mut()?),
+            xy64: bytemuck::cast_slice_mut(xy64_rw.as_slice_mut()?),
+            rgb: match rgb_rw.as_mut() {
+                Some(rw) => Some(bytemuck::cast_slice_mut(rw.as_slice_mut()?)),
+                None => None,
+            },
+            labels: match labels_rw.as_mut() {
+                Some(rw) => Some(rw.as_slice_mut()?),
+                None => None,
+            },
+        };
+        py.detach(move || two_pass.fill(columns)).into_py_result()?;
+    }
+    dict.set_item("xyz", xyz)?;
+    dict.set_item("xy64", xy64)?;
+    dict.set_item("rgb", rgb)?;
+    dict.set_item("labels", labels)?;
+    Ok(dict)
+}
+
 /// A chunk as a dict: xyz float64 (n, 3) in the scan's own coordinates, rgb
 /// uint8 (n, 3) or None, labels uint8 (n,) or None.
 fn chunk_dict(py: Python<'_>, chunk: SceneChunk) -> PyResult<Bound<'_, PyDict>> {
@@ -56,8 +97,13 @@ guarded! {
 /// Reads a scene file or S3DIS room folder; see `contextnet3d.scenes.read_scene`.
 #[pyfunction]
 fn read_scene(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
-    let scene = py.detach(|| scenes::read_scene(&path)).into_py_result()?;
-    scene_dict(py, scene)
+    match py.detach(|| scenes::TwoPassScene::open(&path)).into_py_result()? {
+        Some(two_pass) => two_pass_scene_dict(py, two_pass),
+        None => {
+            let scene = py.detach(|| scenes::read_scene(&path)).into_py_result()?;
+            scene_dict(py, scene)
+        }
+    }
 }
 
 /// Writes binary little-endian PLY; see `contextnet3d.scenes.write_ply`.

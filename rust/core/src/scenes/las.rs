@@ -17,7 +17,7 @@ use std::sync::mpsc;
 
 use rayon::prelude::*;
 
-use super::{byte_error, records, Extent, Scene, SceneChunk, SceneFormat};
+use super::{byte_error, records, Extent, SceneChunk};
 use crate::error::{Error, Result};
 use crate::memory;
 use crate::s3dis::store;
@@ -109,7 +109,7 @@ impl Drop for DecodeThread {
 /// Where a point record's fields lie, and the first chunk's decisions:
 /// the [`records::RecordLayout`] of LAS point formats 0-10.
 #[derive(Debug, Clone, Copy)]
-struct LasLayout {
+pub(crate) struct LasLayout {
     record_len: usize,
     scale: [f64; 3],
     offset: [f64; 3],
@@ -348,11 +348,11 @@ impl LasStream {
         Ok(Some(chunk))
     }
 
-    /// The whole scene of an uncompressed file in two passes over its
-    /// records (the minimum corner and the first chunk's decisions, then the
-    /// shifted columns); `None` for LAZ, or where a point is bad (the
+    /// The first of a scene's two passes, for an uncompressed file: the
+    /// minimum corner and the first chunk's decisions, the stream left at
+    /// the first point again. `None` for LAZ, or where a point is bad (the
     /// general path names it).
-    fn read_scene_in_two_passes(&mut self, format: SceneFormat) -> Result<Option<Scene>> {
+    pub(crate) fn first_pass(&mut self) -> Result<Option<(LasLayout, [f64; 3])>> {
         let Points::Raw { file, start, buffers } = &mut self.points else { return Ok(None) };
         let (Ok(count), 0) = (usize::try_from(self.total), self.read) else { return Ok(None) };
         let start = *start;
@@ -374,26 +374,25 @@ impl LasStream {
         if got < (count * record) as u64 {
             return Err(self.truncated(got / record as u64));
         }
-        let Some(offset) = extent.offset() else { return Ok(None) };
         layout.decisions = decisions;
-        let mut shifted = records::ShiftedColumns::zeroed(&layout, count, || format!("the {count} points of {}", self.path.display()))?;
-        let got = records::read_blocks(file, count, record, buffers, |block| shifted.append(&layout, block, offset)).map_err(|e| Error::io(&self.path, e))?;
+        Ok(extent.offset().map(|offset| (layout, offset)))
+    }
+
+    /// The second pass: every point, shifted by `offset`, into `out`.
+    pub(crate) fn second_pass(&mut self, layout: &LasLayout, offset: [f64; 3], out: &mut super::ColumnsMut<'_>) -> Result<()> {
+        let Points::Raw { file, buffers, .. } = &mut self.points else {
+            return Err(Error::invalid(format!("{}: a LAZ file is read in one pass", self.path.display())));
+        };
+        let count = out.xyz.len();
+        let record = layout.record_len;
+        let mut filled = 0;
+        let got = records::read_blocks(file, count, record, buffers, |block| records::fill_shifted(layout, block, offset, out, &mut filled)).map_err(|e| Error::io(&self.path, e))?;
         if got < (count * record) as u64 {
             return Err(self.truncated(got / record as u64));
         }
         self.read = self.total;
-        Scene::from_shifted(&self.path, format, offset, shifted).map(Some)
+        Ok(())
     }
-}
-
-/// Reads a LAS/LAZ file's scene: uncompressed files in two passes over
-/// their records, LAZ (and files with a bad point) through their points.
-pub fn read_scene(path: &Path, format: SceneFormat) -> Result<Scene> {
-    let mut stream = LasStream::open(path)?;
-    if let Some(scene) = stream.read_scene_in_two_passes(format)? {
-        return Ok(scene);
-    }
-    read_points(path)?.into_scene(path, format)
 }
 
 /// Reads every point of a LAS/LAZ file.

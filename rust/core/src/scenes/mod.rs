@@ -23,10 +23,12 @@ pub mod ply;
 pub mod reader;
 mod records;
 pub mod text;
+mod two_pass;
 
 pub use las::write_las_with_labels;
 pub use ply::write_ply;
 pub use reader::SceneReader;
+pub use two_pass::{ColumnsMut, SceneShape, TwoPassScene};
 
 use std::path::{Path, PathBuf};
 
@@ -221,17 +223,6 @@ impl Extent {
     }
 }
 
-impl Scene {
-    /// A scene from columns already shifted by `offset` (see [`records`]).
-    pub(crate) fn from_shifted(path: &Path, format: SceneFormat, offset: [f64; 3], columns: records::ShiftedColumns) -> Result<Scene> {
-        if columns.xyz.is_empty() {
-            return Err(Error::Format { path: path.to_path_buf(), line: None, message: "the file holds no points".into() });
-        }
-        let records::ShiftedColumns { xyz, xy64, rgb, labels, .. } = columns;
-        Ok(Scene { name: scene_name(path), offset, xyz, xy64, rgb, labels, source: path.to_path_buf(), format })
-    }
-}
-
 /// Points in a scan's own float64 coordinates, in file order, with their
 /// colours and labels where the file has them: a whole file as a reader
 /// gives it, or the next part of one ([`SceneReader`]'s chunks).
@@ -331,8 +322,11 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
             scene.source = path.to_path_buf();
             Ok(scene)
         }
-        SceneFormat::Ply => ply::read_scene(path),
-        SceneFormat::Las | SceneFormat::Laz => las::read_scene(path, format),
+        SceneFormat::Ply | SceneFormat::Las => match TwoPassScene::open(path)? {
+            Some(two_pass) => two_pass.into_scene(),
+            None => if format == SceneFormat::Ply { ply::read_points(path) } else { las::read_points(path) }?.into_scene(path, format),
+        },
+        SceneFormat::Laz => las::read_points(path)?.into_scene(path, format),
         SceneFormat::Pcd => pcd::read_points(path)?.into_scene(path, format),
         SceneFormat::Npy => npy::read_points(path)?.into_scene(path, format),
         SceneFormat::Text => text::read_points(path)?.into_scene(path, format),

@@ -539,11 +539,13 @@ impl PlyStream {
         Ok(chunk)
     }
 
-    /// The whole scene of a file whose vertex rows are fixed-size binary
-    /// with colour and label needing no check, in two passes over the rows
-    /// (the minimum corner, then the shifted columns); `None` for any
-    /// other file, read through [`PlyStream::read_chunk`] instead.
-    fn read_scene_in_two_passes(&mut self) -> Result<Option<super::Scene>> {
+    /// The first of a scene's two passes, for a file whose vertex rows are
+    /// fixed-size binary with colour and label needing no check: the
+    /// minimum corner, the stream left at the first vertex again. `None`
+    /// for any other file, or where a point is bad (non-finite, or an extent
+    /// float32 cannot hold): [`PlyStream::read_chunk`] reads those, and
+    /// [`super::Scene::from_points`] names the bad point.
+    pub(crate) fn first_pass(&mut self) -> Result<Option<(DirectColumns, [f64; 3])>> {
         let (Some(stride), Some(columns)) = (self.layout.stride, self.direct_columns()) else { return Ok(None) };
         let Ok(rows) = usize::try_from(self.remaining) else { return Ok(None) };
         if self.remaining != self.vertex.count {
@@ -553,19 +555,23 @@ impl PlyStream {
         let mut extent = super::Extent::EMPTY;
         let mut buffers = std::mem::take(&mut self.buffers);
         let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| extent = super::Extent::merge(std::mem::replace(&mut extent, super::Extent::EMPTY), records::block_extent(&columns, block)));
+        self.buffers = buffers;
         let got = read.map_err(|e| Error::io(&self.path, e))?;
         if got < (rows * stride) as u64 {
             self.position = start + got;
             return Err(self.ends_early("vertex", got / stride as u64, self.vertex.count));
         }
-        // A non-finite point or an extent beyond float32: the general path names it.
-        let Some(offset) = extent.offset() else {
-            self.rewind_to(start)?;
-            return Ok(None);
-        };
         self.rewind_to(start)?;
-        let mut shifted = records::ShiftedColumns::zeroed(&columns, rows, || format!("the {rows} vertices of {}", self.path.display()))?;
-        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| shifted.append(&columns, block, offset));
+        Ok(extent.offset().map(|offset| (columns, offset)))
+    }
+
+    /// The second pass: every vertex, shifted by `offset`, into `out`.
+    pub(crate) fn second_pass(&mut self, columns: &DirectColumns, offset: [f64; 3], out: &mut super::ColumnsMut<'_>) -> Result<()> {
+        let rows = out.xyz.len();
+        let (start, stride) = (self.position, columns.stride);
+        let mut filled = 0;
+        let mut buffers = std::mem::take(&mut self.buffers);
+        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| records::fill_shifted(columns, block, offset, out, &mut filled));
         self.buffers = buffers;
         let got = read.map_err(|e| Error::io(&self.path, e))?;
         self.position = start + got;
@@ -573,8 +579,7 @@ impl PlyStream {
             return Err(self.ends_early("vertex", got / stride as u64, self.vertex.count));
         }
         self.remaining = 0;
-        debug_assert_eq!(shifted.filled(), rows);
-        super::Scene::from_shifted(&self.path, super::SceneFormat::Ply, offset, shifted).map(Some)
+        Ok(())
     }
 
     /// Goes back to byte `start` of the file (the first vertex row).
@@ -696,7 +701,7 @@ impl PlyStream {
 
 /// Where x, y, z, the colour and the label lie in a fixed-size binary row
 /// whose colour and label need no check (see `PlyStream::direct_columns`).
-struct DirectColumns {
+pub(crate) struct DirectColumns {
     stride: usize,
     xyz: [(usize, Scalar); 3],
     little: bool,
@@ -771,17 +776,6 @@ fn read_up_to(reader: &mut impl Read, out: &mut [u8]) -> std::io::Result<usize> 
         }
     }
     Ok(got)
-}
-
-/// Reads a PLY file's scene: fixed-size binary rows in two passes over the
-/// file, other files through their points.
-pub fn read_scene(path: &Path) -> Result<super::Scene> {
-    let mut stream = PlyStream::open(path)?;
-    if let Some(scene) = stream.read_scene_in_two_passes()? {
-        return Ok(scene);
-    }
-    let count = usize::try_from(stream.len()).unwrap_or(usize::MAX);
-    stream.read_chunk(count)?.unwrap_or_default().into_scene(path, super::SceneFormat::Ply)
 }
 
 /// Reads every vertex of a PLY file.

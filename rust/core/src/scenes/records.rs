@@ -133,80 +133,50 @@ pub(crate) fn block_extent(layout: &impl RecordLayout, block: &[u8]) -> super::E
         .reduce(|| super::Extent::EMPTY, super::Extent::merge)
 }
 
-/// The columns of a scene being made from records (second pass), filled
-/// block by block.
-pub(crate) struct ShiftedColumns {
-    pub xyz: Vec<[f32; 3]>,
-    pub xy64: Vec<[f64; 2]>,
-    pub rgb: Option<Vec<[u8; 3]>>,
-    pub labels: Option<Vec<u8>>,
-    /// Points written so far.
-    filled: usize,
-}
-
 /// Points a parallel task decodes at a time.
 const TASK_POINTS: usize = 1 << 13;
 
-impl ShiftedColumns {
-    /// Zeroed columns for `count` points. Zeroed memory comes from the
-    /// allocator untouched (calloc), so its pages are first touched by the
-    /// parallel pass that fills them, not by a serial one.
-    pub(crate) fn zeroed(layout: &impl RecordLayout, count: usize, what: impl Fn() -> String) -> crate::error::Result<ShiftedColumns> {
-        let per_point = 12 + 16 + if layout.has_rgb() { 3 } else { 0 } + usize::from(layout.has_labels());
-        crate::memory::check_request::<u8>(count.saturating_mul(per_point), what)?;
-        Ok(ShiftedColumns {
-            xyz: vec![[0.0; 3]; count],
-            xy64: vec![[0.0; 2]; count],
-            rgb: layout.has_rgb().then(|| vec![[0; 3]; count]),
-            labels: layout.has_labels().then(|| vec![0; count]),
-            filled: 0,
-        })
-    }
-
-    /// Points written so far.
-    pub(crate) fn filled(&self) -> usize {
-        self.filled
-    }
-
-    /// Writes a block's points after those written, shifted by `offset` in
-    /// float64 (then cast to float32 for `xyz`), with their colours and
-    /// labels: one decode per point, in parallel over runs of points.
-    pub(crate) fn append(&mut self, layout: &impl RecordLayout, block: &[u8], offset: [f64; 3]) {
-        let stride = layout.record_len();
-        let n = (block.len() / stride).min(self.xyz.len() - self.filled);
-        let range = self.filled..self.filled + n;
-        self.filled += n;
-        let block = &block[..n * stride];
-        let mut rgb: Vec<&mut [[u8; 3]]> = match self.rgb.as_mut() {
-            Some(rgb) => rgb[range.clone()].chunks_mut(TASK_POINTS).collect(),
-            None => Vec::new(),
-        };
-        let mut labels: Vec<&mut [u8]> = match self.labels.as_mut() {
-            Some(labels) => labels[range.clone()].chunks_mut(TASK_POINTS).collect(),
-            None => Vec::new(),
-        };
-        rgb.resize_with(n.div_ceil(TASK_POINTS), Default::default);
-        labels.resize_with(n.div_ceil(TASK_POINTS), Default::default);
-        block
-            .par_chunks(stride * TASK_POINTS)
-            .zip(self.xyz[range.clone()].par_chunks_mut(TASK_POINTS))
-            .zip(self.xy64[range].par_chunks_mut(TASK_POINTS))
-            .zip(rgb.par_iter_mut().zip(labels.par_iter_mut()))
-            .for_each(|(((records, xyz), xy64), (rgb, labels))| {
-                for (k, record) in records.chunks_exact(stride).enumerate() {
-                    let p = layout.xyz(record);
-                    let shifted = [p[0] - offset[0], p[1] - offset[1], p[2] - offset[2]];
-                    xyz[k] = shifted.map(|v| v as f32);
-                    xy64[k] = [shifted[0], shifted[1]];
-                }
-                for (out, record) in rgb.iter_mut().zip(records.chunks_exact(stride)) {
-                    *out = layout.rgb(record);
-                }
-                for (out, record) in labels.iter_mut().zip(records.chunks_exact(stride)) {
-                    *out = layout.label(record);
-                }
-            });
-    }
+/// Writes a block's points into `out` after the `filled` already there,
+/// shifted by `offset` in float64 (then cast to float32 for `xyz`), with
+/// their colours and labels: one decode per point, in parallel over runs of
+/// points. Records beyond `out`'s length are ignored.
+pub(crate) fn fill_shifted(layout: &impl RecordLayout, block: &[u8], offset: [f64; 3], out: &mut super::ColumnsMut<'_>, filled: &mut usize) {
+    let stride = layout.record_len();
+    let n = (block.len() / stride).min(out.xyz.len() - *filled);
+    let range = *filled..*filled + n;
+    *filled += n;
+    let block = &block[..n * stride];
+    let tasks = n.div_ceil(TASK_POINTS);
+    let mut rgb: Vec<&mut [[u8; 3]]> = match out.rgb.as_deref_mut() {
+        Some(rgb) => rgb[range.clone()].chunks_mut(TASK_POINTS).collect(),
+        None => Vec::new(),
+    };
+    let mut labels: Vec<&mut [u8]> = match out.labels.as_deref_mut() {
+        Some(labels) => labels[range.clone()].chunks_mut(TASK_POINTS).collect(),
+        None => Vec::new(),
+    };
+    // Absent columns: empty runs, so every task has one of each.
+    rgb.resize_with(tasks, Default::default);
+    labels.resize_with(tasks, Default::default);
+    block
+        .par_chunks(stride * TASK_POINTS)
+        .zip(out.xyz[range.clone()].par_chunks_mut(TASK_POINTS))
+        .zip(out.xy64[range].par_chunks_mut(TASK_POINTS))
+        .zip(rgb.par_iter_mut().zip(labels.par_iter_mut()))
+        .for_each(|(((records, xyz), xy64), (rgb, labels))| {
+            for (k, record) in records.chunks_exact(stride).enumerate() {
+                let p = layout.xyz(record);
+                let shifted = [p[0] - offset[0], p[1] - offset[1], p[2] - offset[2]];
+                xyz[k] = shifted.map(|v| v as f32);
+                xy64[k] = [shifted[0], shifted[1]];
+            }
+            for (out, record) in rgb.iter_mut().zip(records.chunks_exact(stride)) {
+                *out = layout.rgb(record);
+            }
+            for (out, record) in labels.iter_mut().zip(records.chunks_exact(stride)) {
+                *out = layout.label(record);
+            }
+        });
 }
 
 #[cfg(test)]

@@ -1,0 +1,133 @@
+//! [`TwoPassScene`]: a scene of fixed-size binary records (uncompressed
+//! LAS, binary PLY without list properties) read in two passes over the
+//! file, into columns the caller may allocate.
+//!
+//! The first pass finds the minimum corner (and, for LAS, the first
+//! chunk's colour and label decisions); the caller then allocates the
+//! columns for [`TwoPassScene::shape`] and the second pass fills them. The
+//! Python front end allocates them as numpy arrays: numpy asks the kernel
+//! for huge pages for large arrays, and fresh memory's page faults are most
+//! of a big read otherwise (Rust's allocator gets 4 KiB pages).
+
+use std::path::{Path, PathBuf};
+
+use super::las::{LasLayout, LasStream};
+use super::ply::{DirectColumns, PlyStream};
+use super::{scene_name, Scene, SceneFormat};
+use crate::error::{Error, Result};
+use crate::memory;
+
+/// The columns a scene has: how many points, and whether colour and labels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SceneShape {
+    pub count: usize,
+    pub rgb: bool,
+    pub labels: bool,
+}
+
+/// A scene's columns in memory the caller provides, each `count` long
+/// (`rgb` and `labels` present exactly where the shape has them).
+#[derive(Debug)]
+pub struct ColumnsMut<'a> {
+    pub xyz: &'a mut [[f32; 3]],
+    pub xy64: &'a mut [[f64; 2]],
+    pub rgb: Option<&'a mut [[u8; 3]]>,
+    pub labels: Option<&'a mut [u8]>,
+}
+
+enum Source {
+    Ply(PlyStream, DirectColumns),
+    Las(LasStream, LasLayout),
+}
+
+/// A scene file after its first pass.
+pub struct TwoPassScene {
+    path: PathBuf,
+    format: SceneFormat,
+    offset: [f64; 3],
+    shape: SceneShape,
+    source: Source,
+}
+
+impl TwoPassScene {
+    /// Opens `path` and makes the first pass. `None` for a file read in one
+    /// pass instead (another format, LAZ, PLY with lists or colour to
+    /// check, a bad point, no points): [`super::read_scene`] reads it.
+    pub fn open(path: &Path) -> Result<Option<TwoPassScene>> {
+        use super::records::RecordLayout;
+        let (format, source, offset) = match SceneFormat::of_path(path) {
+            Some(SceneFormat::Ply) => {
+                let mut stream = PlyStream::open(path)?;
+                let Some((columns, offset)) = stream.first_pass()? else { return Ok(None) };
+                (SceneFormat::Ply, Source::Ply(stream, columns), offset)
+            }
+            Some(SceneFormat::Las) => {
+                let mut stream = LasStream::open(path)?;
+                let Some((layout, offset)) = stream.first_pass()? else { return Ok(None) };
+                (SceneFormat::Las, Source::Las(stream, layout), offset)
+            }
+            _ => return Ok(None),
+        };
+        let (count, rgb, labels) = match &source {
+            Source::Ply(stream, columns) => (stream.len(), columns.has_rgb(), columns.has_labels()),
+            Source::Las(stream, layout) => (stream.len(), layout.has_rgb(), layout.has_labels()),
+        };
+        let Ok(count) = usize::try_from(count) else { return Ok(None) };
+        if count == 0 {
+            return Ok(None);
+        }
+        Ok(Some(TwoPassScene { path: path.to_path_buf(), format, offset, shape: SceneShape { count, rgb, labels }, source }))
+    }
+
+    pub fn shape(&self) -> SceneShape {
+        self.shape
+    }
+
+    /// The minimum corner, subtracted from every point.
+    pub fn offset(&self) -> [f64; 3] {
+        self.offset
+    }
+
+    pub fn format(&self) -> SceneFormat {
+        self.format
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The scene's name (the file's stem).
+    pub fn name(&self) -> String {
+        scene_name(&self.path)
+    }
+
+    /// The second pass: every point into `out`, shifted by [`Self::offset`].
+    pub fn fill(mut self, mut out: ColumnsMut<'_>) -> Result<()> {
+        let shape = self.shape;
+        let lengths = [Some(out.xyz.len()), Some(out.xy64.len()), out.rgb.as_ref().map(|c| c.len()), out.labels.as_ref().map(|c| c.len())];
+        let wanted = [Some(shape.count), Some(shape.count), shape.rgb.then_some(shape.count), shape.labels.then_some(shape.count)];
+        if lengths != wanted {
+            return Err(Error::invalid(format!("{}: columns of lengths {lengths:?} for a scene of shape {shape:?}", self.path.display())));
+        }
+        match &mut self.source {
+            Source::Ply(stream, columns) => stream.second_pass(columns, self.offset, &mut out),
+            Source::Las(stream, layout) => stream.second_pass(layout, self.offset, &mut out),
+        }
+    }
+
+    /// The scene, its columns allocated here.
+    pub fn into_scene(self) -> Result<Scene> {
+        let SceneShape { count, rgb, labels } = self.shape;
+        let per_point = 12 + 16 + if rgb { 3 } else { 0 } + usize::from(labels);
+        memory::check_request::<u8>(count.saturating_mul(per_point), || format!("the {count} points of {}", self.path.display()))?;
+        // Zeroed memory comes from the allocator untouched (calloc), so its
+        // pages are first touched by the parallel pass that fills them.
+        let mut xyz = vec![[0f32; 3]; count];
+        let mut xy64 = vec![[0f64; 2]; count];
+        let mut rgb = rgb.then(|| vec![[0u8; 3]; count]);
+        let mut labels = labels.then(|| vec![0u8; count]);
+        let (path, format, offset) = (self.path.clone(), self.format, self.offset);
+        self.fill(ColumnsMut { xyz: &mut xyz, xy64: &mut xy64, rgb: rgb.as_deref_mut(), labels: labels.as_deref_mut() })?;
+        Ok(Scene { name: scene_name(&path), offset, xyz, xy64, rgb, labels, source: path, format })
+    }
+}
