@@ -93,6 +93,37 @@ fn chunk_dict(py: Python<'_>, chunk: SceneChunk) -> PyResult<Bound<'_, PyDict>> 
     Ok(dict)
 }
 
+/// The next chunk read into numpy arrays (huge pages, see
+/// `two_pass_scene_dict`), filled without the GIL.
+fn filled_chunk_dict<'py>(py: Python<'py>, reader: &mut SceneReader, shape: scenes::SceneShape) -> PyResult<Bound<'py, PyDict>> {
+    let n = shape.count;
+    let xyz = PyArray2::<f64>::zeros(py, [n, 3], false);
+    let rgb = shape.rgb.then(|| PyArray2::<u8>::zeros(py, [n, 3], false));
+    let labels = shape.labels.then(|| PyArray1::<u8>::zeros(py, n, false));
+    {
+        let mut xyz_rw = xyz.readwrite();
+        let mut rgb_rw = rgb.as_ref().map(|a| a.readwrite());
+        let mut labels_rw = labels.as_ref().map(|a| a.readwrite());
+        let columns = scenes::ChunkColumnsMut {
+            xyz: bytemuck::cast_slice_mut(xyz_rw.as_slice_mut()?),
+            rgb: match rgb_rw.as_mut() {
+                Some(rw) => Some(bytemuck::cast_slice_mut(rw.as_slice_mut()?)),
+                None => None,
+            },
+            labels: match labels_rw.as_mut() {
+                Some(rw) => Some(rw.as_slice_mut()?),
+                None => None,
+            },
+        };
+        py.detach(move || reader.read_chunk_into(columns)).into_py_result()?;
+    }
+    let dict = PyDict::new(py);
+    dict.set_item("xyz", xyz)?;
+    dict.set_item("rgb", rgb)?;
+    dict.set_item("labels", labels)?;
+    Ok(dict)
+}
+
 guarded! {
 /// Reads a scene file or S3DIS room folder; see `contextnet3d.scenes.read_scene`.
 #[pyfunction]
@@ -203,8 +234,11 @@ impl PySceneReader {
     fn read_chunk<'py>(&self, py: Python<'py>, max_points: &Bound<'py, PyAny>) -> PyResult<Option<Bound<'py, PyDict>>> {
         let max_points = arrays::count(max_points, "max_points", 1)?;
         crate::errors::guard("SceneReader.read_chunk", || {
-            let chunk = self.with(|r| py.detach(|| r.read_chunk(max_points)).into_py_result())?;
-            chunk.map(|c| chunk_dict(py, c)).transpose()
+            self.with(|r| match py.detach(|| r.next_chunk(max_points)).into_py_result()? {
+                scenes::NextChunk::End => Ok(None),
+                scenes::NextChunk::Fill(shape) => filled_chunk_dict(py, r, shape).map(Some),
+                scenes::NextChunk::Built => py.detach(|| r.read_chunk(max_points)).into_py_result()?.map(|c| chunk_dict(py, c)).transpose(),
+            })
         })
     }
 

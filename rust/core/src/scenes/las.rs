@@ -302,19 +302,8 @@ impl LasStream {
         let what = || format!("{n} points of {}", self.path.display());
         let chunk = match &mut self.points {
             Points::Raw { file, buffers, .. } => {
-                let layout = &mut self.layout;
-                if !self.decided {
-                    // The first chunk's decisions, before its colours and
-                    // labels are decoded: one more reading of its records.
-                    let mut decisions = Decisions { divide_colour: false, labelled: false };
-                    let here = file.stream_position().map_err(|e| Error::io(&self.path, e))?;
-                    records::read_blocks(file, count, layout.record_len, buffers, |block| decisions = Decisions::or(decisions, layout.decide(block)))
-                        .map_err(|e| Error::io(&self.path, e))?;
-                    file.seek(SeekFrom::Start(here)).map_err(|e| Error::io(&self.path, e))?;
-                    layout.decisions = decisions;
-                    self.decided = true;
-                }
-                let layout = *layout;
+                Self::decide_first_chunk(&self.path, file, buffers, &mut self.layout, &mut self.decided, count)?;
+                let layout = self.layout;
                 let mut chunk = records::empty_chunk(&layout, count, what)?;
                 let got = records::read_blocks(file, count, layout.record_len, buffers, |block| records::append_chunk(&layout, block, &mut chunk))
                     .map_err(|e| Error::io(&self.path, e))?;
@@ -346,6 +335,52 @@ impl LasStream {
         };
         self.read += n;
         Ok(Some(chunk))
+    }
+
+    /// The first chunk's decisions for an uncompressed file, made before its
+    /// colours and labels are decoded: one more reading of its records.
+    fn decide_first_chunk(path: &Path, file: &mut File, buffers: &mut [Vec<u8>; 2], layout: &mut LasLayout, decided: &mut bool, count: usize) -> Result<()> {
+        if *decided {
+            return Ok(());
+        }
+        let mut decisions = Decisions { divide_colour: false, labelled: false };
+        let here = file.stream_position().map_err(|e| Error::io(path, e))?;
+        records::read_blocks(file, count, layout.record_len, buffers, |block| decisions = Decisions::or(decisions, layout.decide(block))).map_err(|e| Error::io(path, e))?;
+        file.seek(SeekFrom::Start(here)).map_err(|e| Error::io(path, e))?;
+        layout.decisions = decisions;
+        *decided = true;
+        Ok(())
+    }
+
+    /// The next chunk of at most `max_points`, for a caller that allocates
+    /// its columns: uncompressed files are read that way, LAZ is not.
+    pub(crate) fn next_chunk(&mut self, max_points: usize) -> Result<super::NextChunk> {
+        let Points::Raw { file, buffers, .. } = &mut self.points else { return Ok(super::NextChunk::Built) };
+        if self.read >= self.total {
+            return Ok(super::NextChunk::End);
+        }
+        let count = usize::try_from(self.total - self.read).unwrap_or(usize::MAX).min(max_points.max(1));
+        Self::decide_first_chunk(&self.path, file, buffers, &mut self.layout, &mut self.decided, count)?;
+        use records::RecordLayout;
+        Ok(super::NextChunk::Fill(super::SceneShape { count, rgb: self.layout.has_rgb(), labels: self.layout.has_labels() }))
+    }
+
+    /// Reads the next chunk (of [`LasStream::next_chunk`]'s shape) into `out`.
+    pub(crate) fn read_chunk_into(&mut self, out: &mut super::ChunkColumnsMut<'_>) -> Result<()> {
+        let super::NextChunk::Fill(shape) = self.next_chunk(out.xyz.len())? else {
+            return Err(Error::invalid(format!("{}: these points are not read into given columns", self.path.display())));
+        };
+        out.check(shape, &self.path)?;
+        let Points::Raw { file, buffers, .. } = &mut self.points else { unreachable!("next_chunk said Fill") };
+        let (layout, first) = (self.layout, self.read);
+        let mut filled = 0;
+        let got = records::read_blocks(file, shape.count, layout.record_len, buffers, |block| records::fill_chunk(&layout, block, out, &mut filled)).map_err(|e| Error::io(&self.path, e))?;
+        let record = layout.record_len as u64;
+        if got < shape.count as u64 * record {
+            return Err(self.truncated(first + got / record));
+        }
+        self.read += shape.count as u64;
+        Ok(())
     }
 
     /// The first of a scene's two passes, for an uncompressed file: the

@@ -28,7 +28,7 @@ mod two_pass;
 pub use las::write_las_with_labels;
 pub use ply::write_ply;
 pub use reader::SceneReader;
-pub use two_pass::{ColumnsMut, SceneShape, TwoPassScene};
+pub use two_pass::{ChunkColumnsMut, ColumnsMut, NextChunk, SceneShape, TwoPassScene};
 
 use std::path::{Path, PathBuf};
 

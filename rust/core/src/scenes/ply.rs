@@ -539,6 +539,40 @@ impl PlyStream {
         Ok(chunk)
     }
 
+    /// The next chunk of at most `max_points`, for a caller that allocates
+    /// its columns: only fixed-size binary rows needing no check are read
+    /// that way.
+    pub(crate) fn next_chunk(&self, max_points: usize) -> super::NextChunk {
+        let Some(columns) = self.direct_columns() else { return super::NextChunk::Built };
+        if self.remaining == 0 {
+            return super::NextChunk::End;
+        }
+        use records::RecordLayout;
+        let count = usize::try_from(self.remaining).unwrap_or(usize::MAX).min(max_points.max(1));
+        super::NextChunk::Fill(super::SceneShape { count, rgb: columns.has_rgb(), labels: columns.has_labels() })
+    }
+
+    /// Reads the next chunk (of [`PlyStream::next_chunk`]'s shape) into `out`.
+    pub(crate) fn read_chunk_into(&mut self, out: &mut super::ChunkColumnsMut<'_>) -> Result<()> {
+        let super::NextChunk::Fill(shape) = self.next_chunk(out.xyz.len()) else {
+            return Err(Error::invalid(format!("{}: these vertices are not read into given columns", self.path.display())));
+        };
+        out.check(shape, &self.path)?;
+        let columns = self.direct_columns().expect("checked by next_chunk");
+        let (rows, stride, first_row) = (shape.count, columns.stride, self.vertex.count - self.remaining);
+        let mut filled = 0;
+        let mut buffers = std::mem::take(&mut self.buffers);
+        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| records::fill_chunk(&columns, block, out, &mut filled));
+        self.buffers = buffers;
+        let got = read.map_err(|e| Error::io(&self.path, e))?;
+        self.position += got;
+        if got < (rows * stride) as u64 {
+            return Err(self.ends_early("vertex", first_row + got / stride as u64, self.vertex.count));
+        }
+        self.remaining -= rows as u64;
+        Ok(())
+    }
+
     /// The first of a scene's two passes, for a file whose vertex rows are
     /// fixed-size binary with colour and label needing no check: the
     /// minimum corner, the stream left at the first vertex again. `None`

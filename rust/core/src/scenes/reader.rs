@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use super::las::LasStream;
 use super::ply::PlyStream;
-use super::{npy, pcd, read_scene, text, SceneChunk, SceneFormat};
+use super::{npy, pcd, read_scene, text, ChunkColumnsMut, NextChunk, SceneChunk, SceneFormat};
 use crate::error::{Error, Result};
 
 enum Source {
@@ -87,6 +87,31 @@ impl SceneReader {
                 }
                 Ok((low, high))
             }
+        }
+    }
+
+    /// What the next chunk of at most `max_points` is: for uncompressed
+    /// LAS and fixed-size binary PLY, a shape whose columns the caller
+    /// allocates and [`SceneReader::read_chunk_into`] fills (Python gives
+    /// numpy's memory); for other sources, `Built` ([`SceneReader::read_chunk`]).
+    pub fn next_chunk(&mut self, max_points: usize) -> Result<NextChunk> {
+        if max_points == 0 {
+            return Err(Error::invalid("next_chunk: max_points must be at least 1"));
+        }
+        match &mut self.source {
+            Source::Las(stream) => stream.next_chunk(max_points),
+            Source::Ply(stream) => Ok(stream.next_chunk(max_points)),
+            Source::Whole(..) => Ok(NextChunk::Built),
+        }
+    }
+
+    /// Reads the next chunk into `out`, whose lengths are those of the
+    /// shape [`SceneReader::next_chunk`] gave.
+    pub fn read_chunk_into(&mut self, mut out: ChunkColumnsMut<'_>) -> Result<()> {
+        match &mut self.source {
+            Source::Las(stream) => stream.read_chunk_into(&mut out),
+            Source::Ply(stream) => stream.read_chunk_into(&mut out),
+            Source::Whole(..) => Err(Error::invalid(format!("{}: this reader builds its chunks; use read_chunk", self.path.display()))),
         }
     }
 

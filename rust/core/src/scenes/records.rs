@@ -179,6 +179,42 @@ pub(crate) fn fill_shifted(layout: &impl RecordLayout, block: &[u8], offset: [f6
         });
 }
 
+/// Writes a block's points, in their own float64 coordinates, into `out`
+/// after the `filled` already there (see [`fill_shifted`]).
+pub(crate) fn fill_chunk(layout: &impl RecordLayout, block: &[u8], out: &mut super::ChunkColumnsMut<'_>, filled: &mut usize) {
+    let stride = layout.record_len();
+    let n = (block.len() / stride).min(out.xyz.len() - *filled);
+    let range = *filled..*filled + n;
+    *filled += n;
+    let block = &block[..n * stride];
+    let tasks = n.div_ceil(TASK_POINTS);
+    let mut rgb: Vec<&mut [[u8; 3]]> = match out.rgb.as_deref_mut() {
+        Some(rgb) => rgb[range.clone()].chunks_mut(TASK_POINTS).collect(),
+        None => Vec::new(),
+    };
+    let mut labels: Vec<&mut [u8]> = match out.labels.as_deref_mut() {
+        Some(labels) => labels[range.clone()].chunks_mut(TASK_POINTS).collect(),
+        None => Vec::new(),
+    };
+    rgb.resize_with(tasks, Default::default);
+    labels.resize_with(tasks, Default::default);
+    block
+        .par_chunks(stride * TASK_POINTS)
+        .zip(out.xyz[range].par_chunks_mut(TASK_POINTS))
+        .zip(rgb.par_iter_mut().zip(labels.par_iter_mut()))
+        .for_each(|((records, xyz), (rgb, labels))| {
+            for (out, record) in xyz.iter_mut().zip(records.chunks_exact(stride)) {
+                *out = layout.xyz(record);
+            }
+            for (out, record) in rgb.iter_mut().zip(records.chunks_exact(stride)) {
+                *out = layout.rgb(record);
+            }
+            for (out, record) in labels.iter_mut().zip(records.chunks_exact(stride)) {
+                *out = layout.label(record);
+            }
+        });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -35,6 +35,39 @@ pub struct ColumnsMut<'a> {
     pub labels: Option<&'a mut [u8]>,
 }
 
+/// A chunk's columns in memory the caller provides (see
+/// [`super::SceneReader::next_chunk`]): points in their own float64
+/// coordinates, colour and labels where the shape has them.
+#[derive(Debug)]
+pub struct ChunkColumnsMut<'a> {
+    pub xyz: &'a mut [[f64; 3]],
+    pub rgb: Option<&'a mut [[u8; 3]]>,
+    pub labels: Option<&'a mut [u8]>,
+}
+
+impl ChunkColumnsMut<'_> {
+    /// Refuses columns that do not have `shape`'s lengths.
+    pub(crate) fn check(&self, shape: SceneShape, path: &Path) -> Result<()> {
+        let lengths = [Some(self.xyz.len()), self.rgb.as_ref().map(|c| c.len()), self.labels.as_ref().map(|c| c.len())];
+        let wanted = [Some(shape.count), shape.rgb.then_some(shape.count), shape.labels.then_some(shape.count)];
+        if lengths != wanted {
+            return Err(Error::invalid(format!("{}: chunk columns of lengths {lengths:?} for a chunk of shape {shape:?}", path.display())));
+        }
+        Ok(())
+    }
+}
+
+/// What the next chunk of a [`super::SceneReader`] is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NextChunk {
+    /// Every point has been read.
+    End,
+    /// A chunk of this shape, to be read with `read_chunk_into`.
+    Fill(SceneShape),
+    /// A chunk this reader builds itself: read it with `read_chunk`.
+    Built,
+}
+
 enum Source {
     Ply(PlyStream, DirectColumns),
     Las(LasStream, LasLayout),
