@@ -394,6 +394,37 @@ mod tests {
     }
 
     #[test]
+    fn a_binary_ply_of_many_blocks_reads_as_the_general_path_does() {
+        // 28-byte rows: about 150,000 to a 4 MiB block, so three blocks.
+        let n = 400_003;
+        let xyz: Vec<[f64; 3]> = (0..n).map(|i| [300_000.0 + (i % 977) as f64 * 0.37, 4_000_000.0 + (i % 1013) as f64 * 0.29, 20.0 + (i % 89) as f64 * 0.011]).collect();
+        let rgb: Vec<[u8; 3]> = (0..n).map(|i| [(i % 251) as u8, (i % 241) as u8, (i % 239) as u8]).collect();
+        let labels: Vec<u8> = (0..n).map(|i| (i % 13) as u8).collect();
+        let path = temp_file("blocks.ply", b"");
+        write_ply(&path, &xyz, Some(&rgb), Some(&labels)).unwrap();
+        let two_pass = read_scene(&path).unwrap();
+        let general = ply::read_points(&path).unwrap().into_scene(&path, SceneFormat::Ply).unwrap();
+        assert_eq!(two_pass.offset, general.offset);
+        assert_eq!(two_pass.xyz, general.xyz);
+        assert_eq!(two_pass.xy64, general.xy64);
+        assert_eq!(two_pass.rgb, general.rgb);
+        assert_eq!(two_pass.labels, general.labels);
+        assert_eq!((two_pass.name.as_str(), two_pass.format, two_pass.len()), ("blocks", SceneFormat::Ply, n));
+        assert_eq!(general.rgb.as_deref(), Some(&rgb[..]));
+        assert_eq!(general.labels.as_deref(), Some(&labels[..]));
+        // Chunks that do not fall on block boundaries, into given columns.
+        let mut reader = SceneReader::open(&path).unwrap();
+        let mut read = Vec::new();
+        while let NextChunk::Fill(shape) = reader.next_chunk(150_001).unwrap() {
+            let (mut x, mut c, mut l) = (vec![[0.0; 3]; shape.count], vec![[0; 3]; shape.count], vec![0; shape.count]);
+            reader.read_chunk_into(ChunkColumnsMut { xyz: &mut x, rgb: Some(&mut c), labels: Some(&mut l) }).unwrap();
+            assert_eq!((&c[..], &l[..]), (&rgb[read.len()..read.len() + shape.count], &labels[read.len()..read.len() + shape.count]));
+            read.extend(x);
+        }
+        assert_eq!(read, xyz);
+    }
+
+    #[test]
     fn an_unknown_extension_lists_the_formats_read() {
         let path = temp_file("scan.e57", b"x");
         let text = read_scene(&path).unwrap_err().to_string();
