@@ -1,5 +1,9 @@
-//! LAS and LAZ scenes (versions 1.0-1.4, every point format), through the
-//! `las` crate and its LASzip codec.
+//! LAS and LAZ scenes (versions 1.0-1.4, every point format). The `las`
+//! crate parses the header and decodes LAZ with its LASzip codec; the point
+//! records of uncompressed LAS are read straight from the file and decoded
+//! in parallel by their layout (`LasLayout`, see `records.rs`): the
+//! crate's readers go point by point or column by column on one thread,
+//! slower than laspy.
 //!
 //! Coordinates come scaled and offset to float64 as the header defines;
 //! RGB, where the point format has it, is 16-bit in LAS: it is divided by

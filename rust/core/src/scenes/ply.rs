@@ -4,8 +4,11 @@
 //! row into a map of named values (tens of times slower than plyfile's numpy
 //! reads) and the maintained ones do not stream. Here the header is parsed
 //! once into a row layout; binary rows of fixed size are decoded from
-//! buffered blocks by byte offsets, so a file is read in chunks of rows
-//! ([`PlyStream`]) without ever being held whole.
+//! blocks by byte offsets, so a file is read in chunks of rows
+//! ([`PlyStream`]) without ever being held whole. Rows whose colour and
+//! label need no check (uchar or ushort colour, uchar label) are decoded in
+//! parallel straight into the output columns (see `records.rs`); other
+//! rows go through a row of float64 values first.
 //!
 //! Read from the `vertex` element: `x y z` of any numeric type; colour from
 //! `red green blue`, `r g b` or `diffuse_red diffuse_green diffuse_blue`
