@@ -48,7 +48,6 @@ fn two_pass_scene_dict(py: Python<'_>, two_pass: scenes::TwoPassScene) -> PyResu
     let labels = shape.labels.then(|| PyArray1::<u8>::zeros(py, n, false));
     let dict = PyDict::new(py);
     dict.set_item("name", two_pass.name())?;
-    dict.set_item("offset", Array1::from(two_pass.offset().to_vec()).into_pyarray(py))?;
     dict.set_item("source", two_pass.path().to_path_buf())?;
     dict.set_item("format", two_pass.format().as_str())?;
     {
@@ -68,7 +67,8 @@ fn two_pass_scene_dict(py: Python<'_>, two_pass: scenes::TwoPassScene) -> PyResu
                 None => None,
             },
         };
-        py.detach(move || two_pass.fill(columns)).into_py_result()?;
+        let offset = py.detach(move || two_pass.fill(columns)).into_py_result()?;
+        dict.set_item("offset", Array1::from(offset.to_vec()).into_pyarray(py))?;
     }
     dict.set_item("xyz", xyz)?;
     dict.set_item("xy64", xy64)?;

@@ -19,7 +19,7 @@
 //! (those after them are never read).
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
 
@@ -576,39 +576,23 @@ impl PlyStream {
         Ok(())
     }
 
-    /// The first of a scene's two passes, for a file whose vertex rows are
-    /// fixed-size binary with colour and label needing no check: the
-    /// minimum corner, the stream left at the first vertex again. `None`
-    /// for any other file, or where a point is bad (non-finite, or an extent
-    /// float32 cannot hold): [`PlyStream::read_chunk`] reads those, and
-    /// [`super::Scene::from_points`] names the bad point.
-    pub(crate) fn first_pass(&mut self) -> Result<Option<(DirectColumns, [f64; 3])>> {
-        let (Some(stride), Some(columns)) = (self.layout.stride, self.direct_columns()) else { return Ok(None) };
-        let Ok(rows) = usize::try_from(self.remaining) else { return Ok(None) };
-        if self.remaining != self.vertex.count {
-            return Ok(None);
-        }
-        let start = self.position;
-        let mut extent = super::Extent::EMPTY;
-        let mut buffers = std::mem::take(&mut self.buffers);
-        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| extent = super::Extent::merge(std::mem::replace(&mut extent, super::Extent::EMPTY), records::block_extent(&columns, block)));
-        self.buffers = buffers;
-        let got = read.map_err(|e| Error::io(&self.path, e))?;
-        if got < (rows * stride) as u64 {
-            self.position = start + got;
-            return Err(self.ends_early("vertex", got / stride as u64, self.vertex.count));
-        }
-        self.rewind_to(start)?;
-        Ok(extent.offset().map(|offset| (columns, offset)))
+    /// The columns of a whole scene read in one pass over the file, for a
+    /// file whose vertex rows are fixed-size binary with colour and label
+    /// needing no check; `None` for any other file.
+    pub(crate) fn one_pass_columns(&self) -> Option<DirectColumns> {
+        self.layout.stride?;
+        (self.remaining == self.vertex.count).then(|| self.direct_columns()).flatten()
     }
 
-    /// The second pass: every vertex, shifted by `offset`, into `out`.
-    pub(crate) fn second_pass(&mut self, columns: &DirectColumns, offset: [f64; 3], out: &mut super::ColumnsMut<'_>) -> Result<()> {
+    /// Every vertex into `out` in one pass over the file, then shifted in
+    /// memory (see `records::fill_unshifted`): the offset, or `None` where
+    /// a point is bad (non-finite, or an extent float32 cannot hold).
+    pub(crate) fn read_in_one_pass(&mut self, columns: &DirectColumns, out: &mut super::ColumnsMut<'_>) -> Result<Option<[f64; 3]>> {
         let rows = out.xyz.len();
         let (start, stride) = (self.position, columns.stride);
-        let mut filled = 0;
+        let (mut filled, mut extent) = (0, super::Extent::EMPTY);
         let mut buffers = std::mem::take(&mut self.buffers);
-        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| records::fill_shifted(columns, block, offset, out, &mut filled));
+        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| records::fill_unshifted(columns, block, out, &mut filled, &mut extent));
         self.buffers = buffers;
         let got = read.map_err(|e| Error::io(&self.path, e))?;
         self.position = start + got;
@@ -616,14 +600,9 @@ impl PlyStream {
             return Err(self.ends_early("vertex", got / stride as u64, self.vertex.count));
         }
         self.remaining = 0;
-        Ok(())
-    }
-
-    /// Goes back to byte `start` of the file (the first vertex row).
-    fn rewind_to(&mut self, start: u64) -> Result<()> {
-        self.reader.seek(SeekFrom::Start(start)).map_err(|e| Error::io(&self.path, e))?;
-        self.position = start;
-        Ok(())
+        let Some(offset) = extent.offset() else { return Ok(None) };
+        records::shift_in_place(out, offset);
+        Ok(Some(offset))
     }
 
     fn fixed_rows(&mut self, rows: usize, stride: usize, first_row: u64, values: &mut Vec<[f64; 7]>) -> Result<()> {

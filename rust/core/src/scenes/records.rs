@@ -179,6 +179,71 @@ pub(crate) fn fill_shifted(layout: &impl RecordLayout, block: &[u8], offset: [f6
         });
 }
 
+/// The first of a one-file-pass scene's two passes: writes a block's points
+/// into `out` after the `filled` already there, not shifted yet (the
+/// minimum is not known before the last point), and widens `extent` by
+/// them. x and y go to `xy64` as they are; z, a float64 too, is parked in
+/// the 8 bytes of `xyz`'s first two float32 as its raw bits (integers: no
+/// float32 value is made of them). [`shift_in_place`] then finishes.
+pub(crate) fn fill_unshifted(layout: &impl RecordLayout, block: &[u8], out: &mut super::ColumnsMut<'_>, filled: &mut usize, extent: &mut super::Extent) {
+    let stride = layout.record_len();
+    let n = (block.len() / stride).min(out.xyz.len() - *filled);
+    let range = *filled..*filled + n;
+    *filled += n;
+    let block = &block[..n * stride];
+    let tasks = n.div_ceil(TASK_POINTS);
+    let mut rgb: Vec<&mut [[u8; 3]]> = match out.rgb.as_deref_mut() {
+        Some(rgb) => rgb[range.clone()].chunks_mut(TASK_POINTS).collect(),
+        None => Vec::new(),
+    };
+    let mut labels: Vec<&mut [u8]> = match out.labels.as_deref_mut() {
+        Some(labels) => labels[range.clone()].chunks_mut(TASK_POINTS).collect(),
+        None => Vec::new(),
+    };
+    rgb.resize_with(tasks, Default::default);
+    labels.resize_with(tasks, Default::default);
+    let bits: &mut [[u32; 3]] = bytemuck::cast_slice_mut(&mut out.xyz[range.clone()]);
+    let block_extent = block
+        .par_chunks(stride * TASK_POINTS)
+        .zip(bits.par_chunks_mut(TASK_POINTS))
+        .zip(out.xy64[range].par_chunks_mut(TASK_POINTS))
+        .zip(rgb.par_iter_mut().zip(labels.par_iter_mut()))
+        .map(|(((records, bits), xy64), (rgb, labels))| {
+            let mut extent = super::Extent::EMPTY;
+            for (k, record) in records.chunks_exact(stride).enumerate() {
+                let p = layout.xyz(record);
+                extent.add(p);
+                let z = p[2].to_bits();
+                bits[k] = [z as u32, (z >> 32) as u32, 0];
+                xy64[k] = [p[0], p[1]];
+            }
+            for (out, record) in rgb.iter_mut().zip(records.chunks_exact(stride)) {
+                *out = layout.rgb(record);
+            }
+            for (out, record) in labels.iter_mut().zip(records.chunks_exact(stride)) {
+                *out = layout.label(record);
+            }
+            extent
+        })
+        .reduce(|| super::Extent::EMPTY, super::Extent::merge);
+    *extent = super::Extent::merge(std::mem::replace(extent, super::Extent::EMPTY), block_extent);
+}
+
+/// The second pass of a one-file-pass scene, in memory: every point that
+/// [`fill_unshifted`] wrote is shifted by `offset` in float64, then cast to
+/// float32 for `xyz` (the same values [`fill_shifted`] gives).
+pub(crate) fn shift_in_place(out: &mut super::ColumnsMut<'_>, offset: [f64; 3]) {
+    let bits: &mut [[u32; 3]] = bytemuck::cast_slice_mut(&mut *out.xyz);
+    bits.par_chunks_mut(TASK_POINTS).zip(out.xy64.par_chunks_mut(TASK_POINTS)).for_each(|(bits, xy64)| {
+        for (b, xy) in bits.iter_mut().zip(xy64.iter_mut()) {
+            let z = f64::from_bits(u64::from(b[0]) | (u64::from(b[1]) << 32));
+            let shifted = [xy[0] - offset[0], xy[1] - offset[1], z - offset[2]];
+            *b = shifted.map(|v| (v as f32).to_bits());
+            *xy = [shifted[0], shifted[1]];
+        }
+    });
+}
+
 /// Writes a block's points, in their own float64 coordinates, into `out`
 /// after the `filled` already there (see [`fill_shifted`]).
 pub(crate) fn fill_chunk(layout: &impl RecordLayout, block: &[u8], out: &mut super::ChunkColumnsMut<'_>, filled: &mut usize) {

@@ -1,10 +1,14 @@
 //! [`TwoPassScene`]: a scene of fixed-size binary records (uncompressed
-//! LAS, binary PLY without list properties) read in two passes over the
-//! file, into columns the caller may allocate.
+//! LAS, binary PLY without list properties) read in two passes, into
+//! columns the caller may allocate.
 //!
-//! The first pass finds the minimum corner (and, for LAS, the first
-//! chunk's colour and label decisions); the caller then allocates the
-//! columns for [`TwoPassScene::shape`] and the second pass fills them. The
+//! LAS: the first pass over the file finds the minimum corner and the first
+//! chunk's colour and label decisions (which decide the columns); the
+//! caller then allocates the columns for [`TwoPassScene::shape`] and the
+//! second pass over the file fills them. PLY (whose columns the header
+//! decides): one pass over the file fills the columns with the unshifted
+//! points while finding the minimum, and a pass over the columns in memory
+//! shifts them, which costs less than reading the file again. The
 //! Python front end allocates them as numpy arrays: numpy asks the kernel
 //! for huge pages for large arrays, and fresh memory's page faults are most
 //! of a big read otherwise (Rust's allocator gets 4 KiB pages).
@@ -73,11 +77,12 @@ enum Source {
     Las(LasStream, LasLayout),
 }
 
-/// A scene file after its first pass.
+/// A scene file opened (and for LAS, after its first pass).
 pub struct TwoPassScene {
     path: PathBuf,
     format: SceneFormat,
-    offset: [f64; 3],
+    /// LAS: from the first pass; PLY: found while filling.
+    offset: Option<[f64; 3]>,
     shape: SceneShape,
     source: Source,
 }
@@ -90,14 +95,14 @@ impl TwoPassScene {
         use super::records::RecordLayout;
         let (format, source, offset) = match SceneFormat::of_path(path) {
             Some(SceneFormat::Ply) => {
-                let mut stream = PlyStream::open(path)?;
-                let Some((columns, offset)) = stream.first_pass()? else { return Ok(None) };
-                (SceneFormat::Ply, Source::Ply(stream, columns), offset)
+                let stream = PlyStream::open(path)?;
+                let Some(columns) = stream.one_pass_columns() else { return Ok(None) };
+                (SceneFormat::Ply, Source::Ply(stream, columns), None)
             }
             Some(SceneFormat::Las) => {
                 let mut stream = LasStream::open(path)?;
                 let Some((layout, offset)) = stream.first_pass()? else { return Ok(None) };
-                (SceneFormat::Las, Source::Las(stream, layout), offset)
+                (SceneFormat::Las, Source::Las(stream, layout), Some(offset))
             }
             _ => return Ok(None),
         };
@@ -116,11 +121,6 @@ impl TwoPassScene {
         self.shape
     }
 
-    /// The minimum corner, subtracted from every point.
-    pub fn offset(&self) -> [f64; 3] {
-        self.offset
-    }
-
     pub fn format(&self) -> SceneFormat {
         self.format
     }
@@ -134,17 +134,25 @@ impl TwoPassScene {
         scene_name(&self.path)
     }
 
-    /// The second pass: every point into `out`, shifted by [`Self::offset`].
-    pub fn fill(mut self, mut out: ColumnsMut<'_>) -> Result<()> {
+    /// Every point into `out`, shifted by the minimum corner: the corner.
+    pub fn fill(mut self, mut out: ColumnsMut<'_>) -> Result<[f64; 3]> {
         let shape = self.shape;
         let lengths = [Some(out.xyz.len()), Some(out.xy64.len()), out.rgb.as_ref().map(|c| c.len()), out.labels.as_ref().map(|c| c.len())];
         let wanted = [Some(shape.count), Some(shape.count), shape.rgb.then_some(shape.count), shape.labels.then_some(shape.count)];
         if lengths != wanted {
             return Err(Error::invalid(format!("{}: columns of lengths {lengths:?} for a scene of shape {shape:?}", self.path.display())));
         }
-        match &mut self.source {
-            Source::Ply(stream, columns) => stream.second_pass(columns, self.offset, &mut out),
-            Source::Las(stream, layout) => stream.second_pass(layout, self.offset, &mut out),
+        match (&mut self.source, self.offset) {
+            (Source::Las(stream, layout), Some(offset)) => stream.second_pass(layout, offset, &mut out).map(|()| offset),
+            (Source::Ply(stream, columns), _) => match stream.read_in_one_pass(columns, &mut out)? {
+                Some(offset) => Ok(offset),
+                // A bad point: the general path names it.
+                None => match super::ply::read_points(&self.path)?.into_scene(&self.path, self.format) {
+                    Err(e) => Err(e),
+                    Ok(_) => Err(Error::invalid(format!("{}: the extent of its points was bad on one reading and good on the next; was the file being written?", self.path.display()))),
+                },
+            },
+            (Source::Las(..), None) => Err(Error::invalid(format!("{}: a LAS scene is filled after its first pass", self.path.display()))),
         }
     }
 
@@ -159,8 +167,8 @@ impl TwoPassScene {
         let mut xy64 = vec![[0f64; 2]; count];
         let mut rgb = rgb.then(|| vec![[0u8; 3]; count]);
         let mut labels = labels.then(|| vec![0u8; count]);
-        let (path, format, offset) = (self.path.clone(), self.format, self.offset);
-        self.fill(ColumnsMut { xyz: &mut xyz, xy64: &mut xy64, rgb: rgb.as_deref_mut(), labels: labels.as_deref_mut() })?;
+        let (path, format) = (self.path.clone(), self.format);
+        let offset = self.fill(ColumnsMut { xyz: &mut xyz, xy64: &mut xy64, rgb: rgb.as_deref_mut(), labels: labels.as_deref_mut() })?;
         Ok(Scene { name: scene_name(&path), offset, xyz, xy64, rgb, labels, source: path, format })
     }
 }
