@@ -4,11 +4,12 @@
 //!
 //! Both formats store a point as a record of the same length at fixed byte
 //! offsets, so a block of records decodes in parallel with no per-point
-//! state. A whole scene is made in two passes over the file (the minimum
-//! corner first, then the shifted columns): reading the file twice through
-//! one small buffer costs less than building the float64 points in memory
-//! and reading them back (fresh memory is paid for in page faults, at every
-//! read of a scan).
+//! state. A whole scene is written straight into its final columns (see
+//! `two_pass.rs`), never through a float64 copy of the points: fresh memory
+//! is paid for in page faults at every read of a scan. LAS: the minimum
+//! corner from one pass over the file ([`block_extent`]), then
+//! [`fill_shifted`] on a second; PLY: [`fill_unshifted`] on one pass, then
+//! [`shift_in_place`] in memory.
 
 use std::io::Read;
 
