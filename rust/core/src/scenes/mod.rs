@@ -21,13 +21,18 @@ pub mod npy;
 pub mod pcd;
 pub mod ply;
 pub mod reader;
+mod records;
 pub mod text;
+mod two_pass;
 
 pub use las::write_las_with_labels;
 pub use ply::write_ply;
 pub use reader::SceneReader;
+pub use two_pass::{ChunkColumnsMut, ColumnsMut, NextChunk, SceneShape, TwoPassScene};
 
 use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::memory;
@@ -129,40 +134,92 @@ impl Scene {
         rgb: Option<Vec<[u8; 3]>>,
         labels: Option<Vec<u8>>,
     ) -> Result<Scene> {
-        if let Some(index) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
-            return Err(point_error(&source, index, format!("has a non-finite coordinate {:?}", points[index])));
-        }
-        let mut offset = [f64::INFINITY; 3];
-        for point in points {
-            for axis in 0..3 {
-                offset[axis] = offset[axis].min(point[axis]);
-            }
-        }
         if points.is_empty() {
             return Err(Error::Format { path: source, line: None, message: "the file holds no points".into() });
         }
         let count = points.len();
-        let mut xyz = memory::try_with_capacity::<[f32; 3]>(count, || format!("the float32 points of {} ({count} points)", source.display()))?;
-        let mut xy64 = memory::try_with_capacity::<[f64; 2]>(count, || format!("the float64 x, y of {} ({count} points)", source.display()))?;
-        for (index, point) in points.iter().enumerate() {
-            let shifted = [point[0] - offset[0], point[1] - offset[1], point[2] - offset[2]];
-            let single = shifted.map(|v| v as f32);
-            if !single.iter().all(|v| v.is_finite()) {
-                return Err(point_error(
-                    &source,
-                    index,
-                    format!("lies {shifted:?} from the scene's minimum corner, beyond float32's range; the coordinates are not metres, or the file mixes far-apart scans"),
-                ));
-            }
-            xyz.push(single);
-            xy64.push([shifted[0], shifted[1]]);
-        }
         for (what, len) in [("colours", rgb.as_ref().map(Vec::len)), ("labels", labels.as_ref().map(Vec::len))] {
             if let Some(len) = len.filter(|&len| len != count) {
                 return Err(Error::invalid(format!("{}: {len} {what} for {count} points", source.display())));
             }
         }
+        // One parallel pass for the corners and finiteness together; the
+        // first bad point is searched for only when there is one.
+        let Extent { low: offset, high, finite } = Extent::of(points);
+        if !finite {
+            let index = points.par_iter().position_first(|p| !p.iter().all(|v| v.is_finite())).unwrap_or(0);
+            return Err(point_error(&source, index, format!("has a non-finite coordinate {:?}", points[index])));
+        }
+        // A shifted value is at most its axis's extent: when every extent
+        // fits float32, every point does, and the cast pass checks nothing.
+        if (0..3).any(|axis| !((high[axis] - offset[axis]) as f32).is_finite()) {
+            let shift = |p: &[f64; 3]| [p[0] - offset[0], p[1] - offset[1], p[2] - offset[2]];
+            let index = points.par_iter().position_first(|p| !shift(p).iter().all(|v| (*v as f32).is_finite())).unwrap_or(0);
+            return Err(point_error(
+                &source,
+                index,
+                format!("lies {:?} from the scene's minimum corner, beyond float32's range; the coordinates are not metres, or the file mixes far-apart scans", shift(&points[index])),
+            ));
+        }
+        let mut xyz = memory::try_with_capacity::<[f32; 3]>(count, || format!("the float32 points of {} ({count} points)", source.display()))?;
+        let mut xy64 = memory::try_with_capacity::<[f64; 2]>(count, || format!("the float64 x, y of {} ({count} points)", source.display()))?;
+        // rayon's indexed extend writes straight into the reserved capacity.
+        rayon::join(
+            || xyz.par_extend(points.par_iter().map(|p| [(p[0] - offset[0]) as f32, (p[1] - offset[1]) as f32, (p[2] - offset[2]) as f32])),
+            || xy64.par_extend(points.par_iter().map(|p| [p[0] - offset[0], p[1] - offset[1]])),
+        );
         Ok(Scene { name, offset, xyz, xy64, rgb, labels, source, format })
+    }
+}
+
+/// The minimum and maximum corners of points, and whether all are finite.
+pub(crate) struct Extent {
+    pub(crate) low: [f64; 3],
+    pub(crate) high: [f64; 3],
+    pub(crate) finite: bool,
+}
+
+impl Extent {
+    pub(crate) const EMPTY: Extent = Extent { low: [f64::INFINITY; 3], high: [f64::NEG_INFINITY; 3], finite: true };
+
+    fn of(points: &[[f64; 3]]) -> Extent {
+        points
+            .par_chunks(1 << 16)
+            .map(|part| {
+                let mut extent = Extent::EMPTY;
+                for &p in part {
+                    extent.add(p);
+                }
+                extent
+            })
+            .reduce(|| Extent::EMPTY, Extent::merge)
+    }
+
+    #[inline]
+    pub(crate) fn add(&mut self, p: [f64; 3]) {
+        for axis in 0..3 {
+            // min/max skip NaN; the flag catches it and infinities.
+            self.low[axis] = self.low[axis].min(p[axis]);
+            self.high[axis] = self.high[axis].max(p[axis]);
+        }
+        self.finite &= p[0].is_finite() & p[1].is_finite() & p[2].is_finite();
+    }
+
+    /// The offset a scene of these points shifts by: their minimum, where
+    /// every point is finite and every extent fits float32 (a shifted value
+    /// is at most its axis's extent); `None` otherwise, and
+    /// [`Scene::from_points`] names the bad point.
+    pub(crate) fn offset(&self) -> Option<[f64; 3]> {
+        let fits = (0..3).all(|axis| ((self.high[axis] - self.low[axis]) as f32).is_finite());
+        (self.finite && fits).then_some(self.low)
+    }
+
+    fn merge(a: Extent, b: Extent) -> Extent {
+        Extent {
+            low: std::array::from_fn(|axis| a.low[axis].min(b.low[axis])),
+            high: std::array::from_fn(|axis| a.high[axis].max(b.high[axis])),
+            finite: a.finite && b.finite,
+        }
     }
 }
 
@@ -265,8 +322,11 @@ pub fn read_scene(path: &Path) -> Result<Scene> {
             scene.source = path.to_path_buf();
             Ok(scene)
         }
-        SceneFormat::Ply => ply::read_points(path)?.into_scene(path, format),
-        SceneFormat::Las | SceneFormat::Laz => las::read_points(path)?.into_scene(path, format),
+        SceneFormat::Ply | SceneFormat::Las => match TwoPassScene::open(path)? {
+            Some(two_pass) => two_pass.into_scene(),
+            None => if format == SceneFormat::Ply { ply::read_points(path) } else { las::read_points(path) }?.into_scene(path, format),
+        },
+        SceneFormat::Laz => las::read_points(path)?.into_scene(path, format),
         SceneFormat::Pcd => pcd::read_points(path)?.into_scene(path, format),
         SceneFormat::Npy => npy::read_points(path)?.into_scene(path, format),
         SceneFormat::Text => text::read_points(path)?.into_scene(path, format),
@@ -331,6 +391,37 @@ mod tests {
         let Error::Format { path: named, message, .. } = &err else { panic!("{err:?}") };
         assert_eq!(named, &path);
         assert!(message.contains("ends early") && message.contains("48 bytes"), "{message}");
+    }
+
+    #[test]
+    fn a_binary_ply_of_many_blocks_reads_as_the_general_path_does() {
+        // 28-byte rows: about 150,000 to a 4 MiB block, so three blocks.
+        let n = 400_003;
+        let xyz: Vec<[f64; 3]> = (0..n).map(|i| [300_000.0 + (i % 977) as f64 * 0.37, 4_000_000.0 + (i % 1013) as f64 * 0.29, 20.0 + (i % 89) as f64 * 0.011]).collect();
+        let rgb: Vec<[u8; 3]> = (0..n).map(|i| [(i % 251) as u8, (i % 241) as u8, (i % 239) as u8]).collect();
+        let labels: Vec<u8> = (0..n).map(|i| (i % 13) as u8).collect();
+        let path = temp_file("blocks.ply", b"");
+        write_ply(&path, &xyz, Some(&rgb), Some(&labels)).unwrap();
+        let two_pass = read_scene(&path).unwrap();
+        let general = ply::read_points(&path).unwrap().into_scene(&path, SceneFormat::Ply).unwrap();
+        assert_eq!(two_pass.offset, general.offset);
+        assert_eq!(two_pass.xyz, general.xyz);
+        assert_eq!(two_pass.xy64, general.xy64);
+        assert_eq!(two_pass.rgb, general.rgb);
+        assert_eq!(two_pass.labels, general.labels);
+        assert_eq!((two_pass.name.as_str(), two_pass.format, two_pass.len()), ("blocks", SceneFormat::Ply, n));
+        assert_eq!(general.rgb.as_deref(), Some(&rgb[..]));
+        assert_eq!(general.labels.as_deref(), Some(&labels[..]));
+        // Chunks that do not fall on block boundaries, into given columns.
+        let mut reader = SceneReader::open(&path).unwrap();
+        let mut read = Vec::new();
+        while let NextChunk::Fill(shape) = reader.next_chunk(150_001).unwrap() {
+            let (mut x, mut c, mut l) = (vec![[0.0; 3]; shape.count], vec![[0; 3]; shape.count], vec![0; shape.count]);
+            reader.read_chunk_into(ChunkColumnsMut { xyz: &mut x, rgb: Some(&mut c), labels: Some(&mut l) }).unwrap();
+            assert_eq!((&c[..], &l[..]), (&rgb[read.len()..read.len() + shape.count], &labels[read.len()..read.len() + shape.count]));
+            read.extend(x);
+        }
+        assert_eq!(read, xyz);
     }
 
     #[test]

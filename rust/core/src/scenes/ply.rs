@@ -4,8 +4,11 @@
 //! row into a map of named values (tens of times slower than plyfile's numpy
 //! reads) and the maintained ones do not stream. Here the header is parsed
 //! once into a row layout; binary rows of fixed size are decoded from
-//! buffered blocks by byte offsets, so a file is read in chunks of rows
-//! ([`PlyStream`]) without ever being held whole.
+//! blocks by byte offsets, so a file is read in chunks of rows
+//! ([`PlyStream`]) without ever being held whole. Rows whose colour and
+//! label need no check (uchar or ushort colour, uchar label) are decoded in
+//! parallel straight into the output columns (see `records.rs`); other
+//! rows go through a row of float64 values first.
 //!
 //! Read from the `vertex` element: `x y z` of any numeric type; colour from
 //! `red green blue`, `r g b` or `diffuse_red diffuse_green diffuse_blue`
@@ -19,7 +22,8 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
-use super::{byte_error, checked_label, point_error, SceneChunk};
+
+use super::{byte_error, checked_label, point_error, records, SceneChunk};
 use crate::error::{Error, Result};
 use crate::memory;
 use crate::s3dis::parse;
@@ -171,6 +175,8 @@ pub struct PlyStream {
     /// The byte offset of the next row (binary) or the next line number (ascii).
     position: u64,
     buffer: Vec<u8>,
+    /// The two blocks of fixed-size rows (one read while one is decoded).
+    buffers: [Vec<u8>; 2],
 }
 
 fn header_error(path: &Path, line: u64, message: String) -> Error {
@@ -294,7 +300,7 @@ impl PlyStream {
         let vertex = elements[vertex_at].clone();
         let layout = Layout::new(path, &vertex)?;
         let position = if encoding == Encoding::Ascii { header_lines + 1 } else { header_bytes };
-        let mut stream = PlyStream { path: path.to_path_buf(), reader, encoding, vertex, layout, remaining: 0, position, buffer: Vec::new() };
+        let mut stream = PlyStream { path: path.to_path_buf(), reader, encoding, vertex, layout, remaining: 0, position, buffer: Vec::new(), buffers: Default::default() };
         for element in &elements[..vertex_at] {
             stream.skip_element(element)?;
         }
@@ -418,6 +424,11 @@ impl PlyStream {
         }
         let rows = usize::try_from(self.remaining).unwrap_or(usize::MAX).min(max_points.max(1));
         let first_row = self.vertex.count - self.remaining;
+        if let (Some(stride), Some(columns)) = (self.layout.stride, self.direct_columns()) {
+            let chunk = self.fixed_rows_direct(rows, stride, first_row, &columns)?;
+            self.remaining -= rows as u64;
+            return Ok(Some(chunk));
+        }
         // Raw values per row: x y z, r g b, label.
         let mut values = memory::try_with_capacity::<[f64; 7]>(rows, || format!("{rows} vertices of {}", self.path.display()))?;
         match (self.encoding, self.layout.stride) {
@@ -481,6 +492,117 @@ impl PlyStream {
             out[6] = value(label);
         }
         out
+    }
+
+    /// The columns of a fixed-size binary row when they decode without a
+    /// check or a decision: colour absent, all uchar or all ushort (÷257),
+    /// label absent or uchar. `None` sends the rows through the general path.
+    fn direct_columns(&self) -> Option<DirectColumns> {
+        if self.encoding == Encoding::Ascii {
+            return None;
+        }
+        let offsets = &self.layout.offsets;
+        let rgb = match self.layout.rgb {
+            None => None,
+            Some(indices) => {
+                let [a, b, c] = indices.map(|i| offsets[i]);
+                match (a.1, b.1, c.1) {
+                    (Scalar::U8, Scalar::U8, Scalar::U8) => Some(([a.0, b.0, c.0], false)),
+                    (Scalar::U16, Scalar::U16, Scalar::U16) => Some(([a.0, b.0, c.0], true)),
+                    _ => return None,
+                }
+            }
+        };
+        let label = match self.layout.label.map(|i| offsets[i]) {
+            None => None,
+            Some((at, Scalar::U8)) => Some(at),
+            Some(_) => return None,
+        };
+        Some(DirectColumns {
+            stride: self.layout.stride?,
+            xyz: self.layout.xyz.map(|i| offsets[i]),
+            little: self.encoding == Encoding::BinaryLittleEndian,
+            rgb,
+            label,
+        })
+    }
+
+    /// Fixed-size binary rows decoded straight into the chunk's columns, in
+    /// parallel over each block of rows (see [`records`]).
+    fn fixed_rows_direct(&mut self, rows: usize, stride: usize, first_row: u64, columns: &DirectColumns) -> Result<SceneChunk> {
+        let mut chunk = records::empty_chunk(columns, rows, || format!("{rows} vertices of {}", self.path.display()))?;
+        let mut buffers = std::mem::take(&mut self.buffers);
+        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| records::append_chunk(columns, block, &mut chunk));
+        self.buffers = buffers;
+        let got = read.map_err(|e| Error::io(&self.path, e))?;
+        self.position += got;
+        if got < (rows * stride) as u64 {
+            return Err(self.ends_early("vertex", first_row + got / stride as u64, self.vertex.count));
+        }
+        Ok(chunk)
+    }
+
+    /// The next chunk of at most `max_points`, for a caller that allocates
+    /// its columns: only fixed-size binary rows needing no check are read
+    /// that way.
+    pub(crate) fn next_chunk(&self, max_points: usize) -> super::NextChunk {
+        let Some(columns) = self.direct_columns() else { return super::NextChunk::Built };
+        if self.remaining == 0 {
+            return super::NextChunk::End;
+        }
+        use records::RecordLayout;
+        let count = usize::try_from(self.remaining).unwrap_or(usize::MAX).min(max_points.max(1));
+        super::NextChunk::Fill(super::SceneShape { count, rgb: columns.has_rgb(), labels: columns.has_labels() })
+    }
+
+    /// Reads the next chunk (of [`PlyStream::next_chunk`]'s shape) into `out`.
+    pub(crate) fn read_chunk_into(&mut self, out: &mut super::ChunkColumnsMut<'_>) -> Result<()> {
+        let super::NextChunk::Fill(shape) = self.next_chunk(out.xyz.len()) else {
+            return Err(Error::invalid(format!("{}: these vertices are not read into given columns", self.path.display())));
+        };
+        out.check(shape, &self.path)?;
+        let columns = self.direct_columns().expect("checked by next_chunk");
+        let (rows, stride, first_row) = (shape.count, columns.stride, self.vertex.count - self.remaining);
+        let mut filled = 0;
+        let mut buffers = std::mem::take(&mut self.buffers);
+        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| records::fill_chunk(&columns, block, out, &mut filled));
+        self.buffers = buffers;
+        let got = read.map_err(|e| Error::io(&self.path, e))?;
+        self.position += got;
+        if got < (rows * stride) as u64 {
+            return Err(self.ends_early("vertex", first_row + got / stride as u64, self.vertex.count));
+        }
+        self.remaining -= rows as u64;
+        Ok(())
+    }
+
+    /// The columns of a whole scene read in one pass over the file, for a
+    /// file whose vertex rows are fixed-size binary with colour and label
+    /// needing no check; `None` for any other file.
+    pub(crate) fn one_pass_columns(&self) -> Option<DirectColumns> {
+        self.layout.stride?;
+        (self.remaining == self.vertex.count).then(|| self.direct_columns()).flatten()
+    }
+
+    /// Every vertex into `out` in one pass over the file, then shifted in
+    /// memory (see `records::fill_unshifted`): the offset, or `None` where
+    /// a point is bad (non-finite, or an extent float32 cannot hold).
+    pub(crate) fn read_in_one_pass(&mut self, columns: &DirectColumns, out: &mut super::ColumnsMut<'_>) -> Result<Option<[f64; 3]>> {
+        let rows = out.xyz.len();
+        let (start, stride) = (self.position, columns.stride);
+        let (mut filled, mut extent) = (0, super::Extent::EMPTY);
+        let mut buffers = std::mem::take(&mut self.buffers);
+        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| records::fill_unshifted(columns, block, out, &mut filled, &mut extent));
+        self.buffers = buffers;
+        let got = read.map_err(|e| Error::io(&self.path, e))?;
+        self.position = start + got;
+        if got < (rows * stride) as u64 {
+            return Err(self.ends_early("vertex", got / stride as u64, self.vertex.count));
+        }
+        self.remaining = 0;
+        let Some(offset) = extent.offset() else { return Ok(None) };
+        records::shift_in_place(out, offset);
+        Ok(Some(offset))
     }
 
     fn fixed_rows(&mut self, rows: usize, stride: usize, first_row: u64, values: &mut Vec<[f64; 7]>) -> Result<()> {
@@ -590,6 +712,71 @@ impl PlyStream {
             Some(_) => Some(values.iter().enumerate().map(|(row, v)| checked_label(path, first_row as usize + row, v[6])).collect::<Result<Vec<u8>>>()?),
         };
         Ok(SceneChunk { xyz, rgb, labels })
+    }
+}
+
+/// Where x, y, z, the colour and the label lie in a fixed-size binary row
+/// whose colour and label need no check (see `PlyStream::direct_columns`).
+pub(crate) struct DirectColumns {
+    stride: usize,
+    xyz: [(usize, Scalar); 3],
+    little: bool,
+    /// Byte offsets of red, green, blue, and whether they are ushort (÷257).
+    rgb: Option<([usize; 3], bool)>,
+    label: Option<usize>,
+}
+
+impl DirectColumns {
+    #[inline(always)]
+    fn f64_at(&self, row: &[u8], at: usize) -> f64 {
+        let raw: [u8; 8] = row[at..at + 8].try_into().expect("8 bytes");
+        if self.little { f64::from_le_bytes(raw) } else { f64::from_be_bytes(raw) }
+    }
+
+    #[inline(always)]
+    fn f32_at(&self, row: &[u8], at: usize) -> f64 {
+        let raw: [u8; 4] = row[at..at + 4].try_into().expect("4 bytes");
+        f64::from(if self.little { f32::from_le_bytes(raw) } else { f32::from_be_bytes(raw) })
+    }
+}
+
+impl records::RecordLayout for DirectColumns {
+    fn record_len(&self) -> usize {
+        self.stride
+    }
+
+    /// The common coordinate types have loads of their own; others decode by type.
+    #[inline(always)]
+    fn xyz(&self, row: &[u8]) -> [f64; 3] {
+        let [(ax, kx), (ay, ky), (az, kz)] = self.xyz;
+        match (kx, ky, kz) {
+            (Scalar::F64, Scalar::F64, Scalar::F64) => [self.f64_at(row, ax), self.f64_at(row, ay), self.f64_at(row, az)],
+            (Scalar::F32, Scalar::F32, Scalar::F32) => [self.f32_at(row, ax), self.f32_at(row, ay), self.f32_at(row, az)],
+            _ => [kx.decode(&row[ax..], self.little), ky.decode(&row[ay..], self.little), kz.decode(&row[az..], self.little)],
+        }
+    }
+
+    fn has_rgb(&self) -> bool {
+        self.rgb.is_some()
+    }
+
+    #[inline(always)]
+    fn rgb(&self, row: &[u8]) -> [u8; 3] {
+        let Some((at, sixteen)) = self.rgb else { return [0; 3] };
+        if sixteen {
+            at.map(|at| records::sixteen_to_eight(if self.little { u16::from_le_bytes([row[at], row[at + 1]]) } else { u16::from_be_bytes([row[at], row[at + 1]]) }))
+        } else {
+            at.map(|at| row[at])
+        }
+    }
+
+    fn has_labels(&self) -> bool {
+        self.label.is_some()
+    }
+
+    #[inline(always)]
+    fn label(&self, row: &[u8]) -> u8 {
+        self.label.map_or(0, |at| row[at])
     }
 }
 
