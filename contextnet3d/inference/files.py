@@ -16,9 +16,15 @@ from contextnet3d.inference import outputs
 from contextnet3d.inference.predictor import Predictor
 from contextnet3d.inference.scene import PredictOptions, SceneArrays, predict_scene, scene_arrays
 from contextnet3d.inference.tiles import ArraySource, Chunk, ChunkSource, predict_tiled, scene_bounds
+from contextnet3d.io import write_atomically
+from contextnet3d.s3dis import load_room, read_room_file
+from contextnet3d.scenes import SceneReader, read_scene, write_las_with_labels
 
 #: Suffixes of LAS input, whose labelled copy is written back in its own format.
 LAS_SUFFIXES = (".las", ".laz")
+#: Points per chunk when streaming a scan: the chunk ``read_scene`` decodes a
+#: LAS file in, whose first one fixes the file's colour and label decisions.
+READ_CHUNK_POINTS = 1 << 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,55 +48,26 @@ class InputScene:
 
 
 def read_input(path: str | os.PathLike[str]) -> InputScene:
-    """Reads a scene: any format of ``contextnet3d.scenes.read_scene`` where that
-    module is present, an S3DIS room folder, a collected ``.room`` file, or an
-    ``.npy`` array of ``x y z`` or ``x y z r g b`` rows.
+    """Reads a scene: an S3DIS room folder, a collected ``.room`` file, or any
+    scan :func:`contextnet3d.scenes.read_scene` reads (PLY, LAS/LAZ, PCD,
+    ``.npy``, text).
 
     Raises:
         FileNotFoundError: no such input.
         ValueError: a format that cannot be read, naming the file.
+        contextnet3d.DataFormatError: a truncated or malformed file.
     """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"input {path} not found")
     if path.is_dir() and (path / "Annotations").is_dir():
-        from contextnet3d.s3dis import load_room
-
         room = load_room(path)
         return InputScene(path, scene_arrays(room, str(path)), np.asarray(room.offset, np.float64))
     if path.suffix == ".room":
-        from contextnet3d.s3dis import read_room_file
-
         room = read_room_file(path)
         return InputScene(path, scene_arrays(room, str(path)), np.asarray(room.offset, np.float64))
-    try:
-        from contextnet3d.scenes import read_scene  # type: ignore[import-not-found, unused-ignore]
-    except ImportError:
-        read_scene = None
-    if read_scene is not None and path.suffix.lower() != ".npy":
-        scene = read_scene(path)
-        return InputScene(path, scene_arrays(scene, str(path)), np.asarray(scene.offset, np.float64))
-    if path.suffix.lower() == ".npy":
-        return _read_npy(path)
-    raise ValueError(f"{path}: cannot read this input (an S3DIS room folder, a .room file or an .npy array)")
-
-
-def _read_npy(path: Path) -> InputScene:
-    data = np.load(path, allow_pickle=False)
-    if data.ndim != 2 or data.shape[1] not in (3, 6) or len(data) == 0:
-        raise ValueError(f"{path}: an .npy scene is (N, 3) x y z or (N, 6) x y z r g b rows, got shape {data.shape}")
-    xyz64 = np.asarray(data[:, :3], np.float64)
-    if not np.isfinite(xyz64).all():
-        bad = int(np.flatnonzero(~np.isfinite(xyz64).all(axis=1))[0])
-        raise ValueError(f"{path}: row {bad} holds a non-finite coordinate")
-    offset = xyz64.min(axis=0)
-    shifted = xyz64 - offset
-    rgb = None
-    if data.shape[1] == 6:
-        colour = np.asarray(data[:, 3:6])
-        rgb = colour.astype(np.uint8) if colour.max(initial=0) > 1.0 else (colour * 255).round().astype(np.uint8)
-    arrays = SceneArrays(shifted.astype(np.float32), shifted[:, :2].copy(), rgb, None, str(path))
-    return InputScene(path, arrays, offset)
+    scene = read_scene(path)
+    return InputScene(path, scene_arrays(scene, str(path)), np.asarray(scene.offset, np.float64))
 
 
 def output_stem(out_dir: Path, path: Path) -> Path:
@@ -216,51 +193,50 @@ def write_las_copy(path: Path, stem: Path, labels: npt.NDArray[np.int64]) -> Non
     suffix = path.suffix.lower()
     if suffix not in LAS_SUFFIXES:
         return
-    from contextnet3d.io import write_atomically
-    from contextnet3d.scenes import write_las_with_labels  # type: ignore[import-not-found, unused-ignore]
-
     target = stem.with_name(stem.name + suffix)
     write_atomically(target, lambda p: write_las_with_labels(path, p, labels))
 
 
 class SceneReaderSource:
-    """A scan streamed by ``contextnet3d.scenes.SceneReader``: each chunk holds
-    float64 ``xyz`` in the scan's own coordinates, ``rgb`` and ``labels`` or None
-    (attributes or mapping keys)."""
+    """A scan streamed from its file by :class:`contextnet3d.scenes.SceneReader`:
+    float64 ``xyz`` in the scan's own coordinates, chunk by chunk in file order.
 
-    def __init__(self, path: Path, reader_class: Any) -> None:
-        self.path, self.name, self._reader_class = path, str(path), reader_class
-        first = next(iter(self._raw_chunks(1)), None)
+    The LAS reader decides from its first chunk whether the colour is 16-bit and
+    whether the classification is a label (not all 0), and keeps that for the
+    file; every reading here uses the same chunk size as ``read_scene`` (unless
+    told otherwise), so a tiled run reads the points exactly as an untiled one.
+
+    Args:
+        path: the scan.
+        chunk_points: the points of every chunk read, whatever a caller asks.
+    """
+
+    def __init__(self, path: Path, chunk_points: int = READ_CHUNK_POINTS) -> None:
+        self.path, self.name, self.chunk_points = path, str(path), chunk_points
+        with SceneReader(path) as reader:
+            self.points = len(reader)
+            first = reader.read_chunk(chunk_points)
         self.has_colour = first is not None and first.rgb is not None
         self.has_labels = first is not None and first.labels is not None
 
-    @staticmethod
-    def _field(chunk: Any, name: str) -> Any:
-        return chunk[name] if isinstance(chunk, dict) else getattr(chunk, name, None)
-
-    def _raw_chunks(self, max_points: int) -> Iterator[Chunk]:
-        for chunk in self._reader_class(self.path).chunks(max_points):
-            rgb, labels = self._field(chunk, "rgb"), self._field(chunk, "labels")
-            yield Chunk(
-                np.asarray(self._field(chunk, "xyz"), np.float64),
-                None if rgb is None else np.asarray(rgb, np.uint8),
-                None if labels is None else np.asarray(labels).astype(np.int64),
-            )
-
     def chunks(self, max_points: int) -> Iterator[Chunk]:
-        return self._raw_chunks(max_points)
+        # ``max_points`` is ignored: the reader's decisions follow its first
+        # chunk, so the chunk size is fixed for the file (see above).
+        del max_points
+        with SceneReader(self.path) as reader:
+            for chunk in reader.chunks(self.chunk_points):
+                yield Chunk(
+                    chunk.xyz,
+                    chunk.rgb,
+                    None if chunk.labels is None else chunk.labels.astype(np.int64),
+                )
 
 
 def open_source(path: Path) -> ChunkSource:
-    """The input as a chunk source: streamed by ``contextnet3d.scenes.SceneReader``
-    where that module exists (S3DIS rooms and ``.npy`` aside), else read whole and
-    served in chunks."""
-    try:
-        from contextnet3d.scenes import SceneReader  # type: ignore[import-not-found, unused-ignore]
-    except ImportError:
-        SceneReader = None
-    if SceneReader is not None and path.is_file() and path.suffix.lower() not in (".npy", ".room"):
-        return SceneReaderSource(path, SceneReader)
+    """The input as a chunk source: a scan file streamed by ``SceneReader``; an
+    S3DIS room (folder or ``.room``) read whole and served in chunks."""
+    if path.is_file() and path.suffix != ".room":
+        return SceneReaderSource(path)
     scene = read_input(path)
     return ArraySource(scene.original_xyz(), scene.arrays.rgb, scene.arrays.labels, str(path))
 

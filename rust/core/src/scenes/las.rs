@@ -289,8 +289,31 @@ pub fn write_las_with_labels(input: &Path, output: &Path, labels: &[u8], chunk_p
         };
         copy()?;
         let mut file = std::mem::ManuallyDrop::into_inner(writer).into_inner().map_err(to_io)?;
-        std::io::Write::flush(&mut file)
+        std::io::Write::flush(&mut file)?;
+        drop(file);
+        keep_header_bounds(input, temporary)
     })
+}
+
+/// Where the header's six bounds (max x, min x, max y, min y, max z, min z,
+/// float64 each) lie, in every LAS version.
+const BOUNDS_AT: u64 = 179;
+const BOUNDS_LEN: usize = 48;
+
+/// Puts the input's header bounds back into the copy. The `las` writer
+/// recomputes them from the points on closing and widens them by a scale
+/// step (500012.001 became 500012.0 in a test); the points are the input's,
+/// so the input's bounds are theirs, and a copy keeps its header. The header
+/// is uncompressed in LAZ too.
+fn keep_header_bounds(input: &Path, copy: &Path) -> std::io::Result<()> {
+    use std::io::{Read, Seek, SeekFrom, Write};
+    let mut bounds = [0u8; BOUNDS_LEN];
+    let mut source = std::fs::File::open(input)?;
+    source.seek(SeekFrom::Start(BOUNDS_AT))?;
+    source.read_exact(&mut bounds)?;
+    let mut target = std::fs::OpenOptions::new().write(true).open(copy)?;
+    target.seek(SeekFrom::Start(BOUNDS_AT))?;
+    target.write_all(&bounds)
 }
 
 /// Whether two existing paths name one file.
