@@ -17,6 +17,7 @@ __all__ = [
     "check_threads",
     "RandomBlockSampler",
     "collect_room",
+    "cover_blocks",
     "farthest_point_sample",
     "find_rooms",
     "kd_order",
@@ -44,6 +45,21 @@ def kd_order(points: npt.ArrayLike) -> npt.NDArray[np.int64]:
     """Balanced k-d tree order: (N, 3) -> (N,), (B, N, 3) -> (B, N); N a power of two.
     Ties on a node's split axis fall to the other two coordinates (in axis order), then
     the original index, so a shuffled cloud gets the same point sequence."""
+
+def cover_blocks(
+    xy: npt.ArrayLike,
+    maxima: tuple[float, float],
+    *,
+    block_size: float,
+    stride: float,
+    num_point: int,
+    seed: int,
+    core: npt.ArrayLike | None = None,
+) -> dict[str, Any]:
+    """The blocks of the stride grid holding the points xy ((N, 2) float64, shifted)
+    and each block's passes of num_point points without replacement: grid (B, 2),
+    counts (B,), pass_block (P,), pass_points (P, num_point) int64, pass_weights
+    (P, num_point) float32. core: (N,) uint8, only the blocks holding one of its points."""
 
 def resample(
     n: int,

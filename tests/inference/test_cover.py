@@ -14,6 +14,7 @@ from contextnet3d.inference.features import pass_features
 from contextnet3d.s3dis import Room, room_blocks
 
 from .conftest import room_arrays
+from .cover_reference import reference_cover
 
 
 def brute_force_blocks(xy: np.ndarray, block: float, stride: float) -> dict[tuple[int, int], list[int]]:
@@ -33,15 +34,16 @@ def brute_force_blocks(xy: np.ndarray, block: float, stride: float) -> dict[tupl
     return out
 
 
-def test_blocks_and_members_are_pointnets_grid_and_every_pass_set_sees_the_whole_block() -> None:
+@pytest.mark.parametrize("block, stride", [(1.0, 0.5), (0.3, 0.1), (1.0, 0.3)])
+def test_blocks_and_members_are_pointnets_grid_and_every_pass_set_sees_the_whole_block(block: float, stride: float) -> None:
     rng = np.random.default_rng(4)
     xy = rng.uniform(0, 4.3, (3000, 2)).round(2)  # centimetre grid: many points on block edges
-    options = CoverOptions(block_size=1.0, stride=0.5, num_point=64, seed=9)
+    options = CoverOptions(block_size=block, stride=stride, num_point=64, seed=9)
     cover = cover_scene(xy, xy.max(axis=0), options)
-    expected = brute_force_blocks(xy, 1.0, 0.5)
+    expected = brute_force_blocks(xy, block, stride)
     assert [tuple(g) for g in cover.grid] == sorted(expected)
     assert cover.counts.tolist() == [len(expected[tuple(g)]) for g in cover.grid]
-    np.testing.assert_array_equal(cover.origins, cover.grid * 0.5)
+    np.testing.assert_array_equal(cover.origins, cover.grid * stride)
     for b, g in enumerate(cover.grid):
         members = expected[tuple(g)]
         passes = cover.pass_points[cover.pass_block == b]
@@ -126,3 +128,30 @@ def test_pass_features_are_the_training_blocks_features_bit_for_bit(real_room: R
     maxima = real_room.xyz.max(axis=0).astype(np.float64)
     got = pass_features(real_room.xyz, real_room.rgb, maxima, blocks.indices, blocks.origins, block_size=1.0, features=features)
     np.testing.assert_array_equal(got.view(np.uint32), blocks.features.view(np.uint32))
+
+
+@pytest.mark.parametrize(
+    "block, stride, num_point", [(1.0, 0.5, 64), (1.0, 1.0, 32), (0.3, 0.1, 8), (1.0, 0.3, 128)]
+)
+def test_the_rust_covering_equals_the_numpy_reference_exactly(block: float, stride: float, num_point: int) -> None:
+    rng = np.random.default_rng(11)
+    # Centimetre coordinates (many on block edges) and a few past the grid's extent
+    # (no closed square holds them: the half-open fallback).
+    xy = rng.uniform(0, 5.0, (6000, 2)).round(2)
+    maxima = np.array([4.9, 5.0])
+    options = CoverOptions(block_size=block, stride=stride, num_point=num_point, seed=7)
+    core = xy[:, 0] < 2.0
+    for flags in (None, core):
+        got, expected = cover_scene(xy, maxima, options, core=flags), reference_cover(xy, maxima, options, core=flags)
+        for field in ("grid", "origins", "counts", "pass_block", "pass_points", "pass_weights"):
+            np.testing.assert_array_equal(getattr(got, field), getattr(expected, field), err_msg=field)
+            assert getattr(got, field).dtype == getattr(expected, field).dtype, field
+
+
+def test_the_rust_covering_equals_the_numpy_reference_on_a_real_room(real_room: Room) -> None:
+    options = CoverOptions(num_point=512, seed=3)
+    got = cover_scene(real_room.xy64, real_room.xy64.max(axis=0), options)
+    expected = reference_cover(real_room.xy64, real_room.xy64.max(axis=0), options)
+    np.testing.assert_array_equal(got.pass_points, expected.pass_points)
+    np.testing.assert_array_equal(got.pass_weights, expected.pass_weights)
+    np.testing.assert_array_equal(got.grid, expected.grid)

@@ -126,7 +126,7 @@ fn floor(t: f64) -> i64 {
 }
 
 /// A well-mixed 64-bit value (splitmix64), to give every block its own seed.
-fn mix(mut z: u64) -> u64 {
+pub(super) fn mix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
@@ -584,10 +584,10 @@ fn sparse_buckets<P: Planar>(
 /// the rule (origins `k * stride`, ends `k * stride + block` in float64, as
 /// [`AxisCells`] tabulates them) without a table per cell.
 #[derive(Clone, Copy)]
-struct AxisRule {
-    cells: usize,
-    block_size: f64,
-    stride: f64,
+pub(super) struct AxisRule {
+    pub(super) cells: usize,
+    pub(super) block_size: f64,
+    pub(super) stride: f64,
 }
 
 impl AxisRule {
@@ -611,7 +611,7 @@ impl AxisRule {
 
     /// `low..=high`, the cells with `origin <= v <= origin + block`; `None`
     /// when there are none.
-    fn range(self, v: f64) -> Option<(usize, usize)> {
+    pub(super) fn range(self, v: f64) -> Option<(usize, usize)> {
         // high + 1: origins at or below v.
         let above = self.count_at_or_below(v, (v / self.stride).floor() + 1.0, |k| self.origin(k));
         // low: ends strictly below v, i.e. the first k with end >= v.

@@ -5,15 +5,19 @@
 //!   keyed by the cells that hold points (a kilometre-wide scan costs its
 //!   points, not its bounding box);
 //! - [`random`]: blocks at random places, for training;
+//! - [`cover`]: every point of a scene in the blocks of the stride grid and
+//!   every block cut into passes without replacement, for inference;
 //! - `features`: sampling a block and writing its 9 channels (both).
 //!
 //! The kernels take plain arrays (xyz float32 shifted to the origin, rgb,
 //! labels); S3DIS rooms and other scenes reach them the same way.
 
+pub mod cover;
 mod features;
 pub mod grid;
 pub mod random;
 
 pub use features::{Features, Sampling, CHANNELS};
+pub use cover::{cover_scene, Cover, CoverOptions};
 pub use grid::{grid_blocks, BlockOptions, BlockPlan, Blocks};
 pub use random::{random_blocks, RandomBlockOptions, RandomBlockSampler};
