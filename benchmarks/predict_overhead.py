@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from _timing import machine  # noqa: E402
 
 from contextnet3d.inference import PredictOptions, Predictor, cover_scene, predict_scene  # noqa: E402
-from contextnet3d.inference.features import network_input, pass_features  # noqa: E402
+from contextnet3d.inference.features import pass_batch  # noqa: E402
 from contextnet3d.models import build_model  # noqa: E402
 from contextnet3d.s3dis import CLASSES, load_room  # noqa: E402
 
@@ -40,8 +40,11 @@ def bare_batches(predictor: Predictor, room, options: PredictOptions) -> list[to
     batches = []
     for start in range(0, cover.num_passes, options.batch_size):
         take = np.minimum(np.arange(start, start + options.batch_size), cover.num_passes - 1)
-        features = pass_features(room.xyz, room.rgb, maxima, cover.pass_points[take], origins[take], block_size=1.0)
-        batches.append(torch.from_numpy(network_input(features, predictor.channels)[0]))
+        points, _, _ = pass_batch(
+            room.xyz, room.rgb, maxima, cover.pass_points[take], cover.pass_weights[take], origins[take],
+            block_size=1.0, channels=predictor.channels,
+        )  # fmt: skip
+        batches.append(torch.from_numpy(points))
     return batches
 
 

@@ -16,6 +16,7 @@ __all__ = [
     "check_paths",
     "check_threads",
     "RandomBlockSampler",
+    "accumulate_passes",
     "collect_room",
     "cover_blocks",
     "farthest_point_sample",
@@ -23,6 +24,7 @@ __all__ = [
     "kd_order",
     "load_room",
     "num_threads",
+    "pass_inputs",
     "random_blocks",
     "read_prepared_header",
     "read_room_file",
@@ -60,6 +62,32 @@ def cover_blocks(
     and each block's passes of num_point points without replacement: grid (B, 2),
     counts (B,), pass_block (P,), pass_points (P, num_point) int64, pass_weights
     (P, num_point) float32. core: (N,) uint8, only the blocks holding one of its points."""
+
+def pass_inputs(
+    xyz: npt.ArrayLike,
+    rgb: npt.ArrayLike | None,
+    pass_points: npt.ArrayLike,
+    pass_weights: npt.ArrayLike,
+    origins: npt.ArrayLike,
+    maxima: tuple[float, float, float],
+    *,
+    block_size: float,
+    features: str,
+    channels: int,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.float32]]:
+    """The network input of passes: their 9 channels (the training blocks' rules), the
+    first `channels` kept, in k-d order per pass; with each slot's scene index and
+    weight in the same order."""
+
+def accumulate_passes(
+    sums: npt.NDArray[np.float64],
+    counts: npt.NDArray[np.float64],
+    index: npt.ArrayLike,
+    probabilities: npt.ArrayLike,
+    weight: npt.ArrayLike,
+) -> None:
+    """sums[index[s]] += probabilities[s] * weight[s] and counts[index[s]] += weight[s],
+    in float64, slot after slot, in place."""
 
 def resample(
     n: int,

@@ -3,6 +3,11 @@
 x/max_x, y/max_y, z/max_z`` in float32, computed in float64 and rounded once, so
 a pass holding a training block's points gets that block's features bit for bit;
 then the channel set the network was trained on, and k-d order per pass.
+
+:func:`pass_batch` is what predict runs: one Rust kernel
+(``rust/core/src/blocks/passes.rs``) that writes, orders and permutes each pass
+in pass-sized buffers. :func:`pass_features` and :func:`network_input` are the
+same rules in numpy, step by step (the tests hold the kernel to them).
 """
 
 from __future__ import annotations
@@ -64,6 +69,42 @@ def pass_features(
         m = float(maxima[axis])
         out[:, :, 6 + axis] = (p[:, :, axis].astype(np.float64) / m).astype(np.float32) if m > 0 else 0.0
     return out
+
+
+def pass_batch(
+    xyz: npt.NDArray[np.float32],
+    rgb: npt.NDArray[np.uint8] | None,
+    maxima: npt.NDArray[np.float64],
+    points: npt.NDArray[np.int64],
+    weights: npt.NDArray[np.float32],
+    origins: npt.NDArray[np.float64],
+    *,
+    block_size: float,
+    channels: str,
+    features: Features = "pointnet",
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.float32]]:
+    """The network input of passes and, in the same order, their slots' points
+    and weights: ``network_input(pass_features(...), channels)`` with the order
+    applied to ``points`` and ``weights``, in one native call.
+
+    Args:
+        xyz, rgb, maxima, points, origins, block_size, features: as :func:`pass_features`.
+        weights: float32 (P, num_point), the covering's slot weights.
+        channels: ``xyz``, ``xyzrgb`` or ``pointnet9``.
+
+    Returns:
+        ``(inputs (P, n, C) float32 in k-d order, index (P, n), weight (P, n))``.
+    """
+    if channels not in CHANNEL_SLICES:
+        raise ValueError(f"channels must be one of {list(CHANNEL_SLICES)}, got {channels!r}")
+    if features not in ("pointnet", "centered"):
+        raise ValueError(f"features must be 'pointnet' or 'centered', got {features!r}")
+    m = np.asarray(maxima, dtype=np.float64)
+    width = CHANNEL_SLICES[channels].stop
+    return _native.pass_inputs(  # type: ignore[no-any-return]
+        xyz, rgb, points, weights, origins, (float(m[0]), float(m[1]), float(m[2])),
+        block_size=block_size, features=features, channels=width,
+    )  # fmt: skip
 
 
 def network_input(

@@ -11,8 +11,9 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
+from contextnet3d import _native
 from contextnet3d.inference.cover import CoverOptions, cover_scene
-from contextnet3d.inference.features import Features, network_input, pass_features
+from contextnet3d.inference.features import Features, pass_batch
 from contextnet3d.inference.predictor import Predictor
 
 
@@ -160,10 +161,8 @@ def accumulate_probabilities(
 
     cover = cover_scene(arrays.xy64, grid_maxima, options.cover(predictor.num_point), core=core)
     n_points, n_classes = len(arrays.xyz), predictor.num_classes
-    # Summed by torch's index_add_, which adds the rows in index order, one
-    # after the other (as np.add.at does, several times faster).
-    sums_t = torch.zeros((n_points, n_classes), dtype=torch.float64)
-    counts_t = torch.zeros(n_points, dtype=torch.float64)
+    sums = np.zeros((n_points, n_classes), dtype=np.float64)
+    counts = np.zeros(n_points, dtype=np.float64)
     origins = cover.origins[cover.pass_block]
     batch = options.batch_size
     starts = range(0, cover.num_passes, batch)
@@ -173,20 +172,18 @@ def accumulate_probabilities(
         # its final pass): a pass's output then does not depend on which
         # batch it fell in, and a tiled run matches an untiled one exactly.
         take = np.minimum(np.arange(start, start + batch), cover.num_passes - 1)
-        features = pass_features(
-            arrays.xyz, arrays.rgb, feature_maxima, cover.pass_points[take], origins[take],
-            block_size=options.block_size, features=options.features,
+        points, index, weight = pass_batch(
+            arrays.xyz, arrays.rgb, feature_maxima, cover.pass_points[take], cover.pass_weights[take], origins[take],
+            block_size=options.block_size, channels=predictor.channels, features=options.features,
         )  # fmt: skip
-        points, order = network_input(features, predictor.channels)
-        probabilities = predictor.probabilities(torch.from_numpy(points)).numpy()[: stop - start]
-        order = order[: stop - start]
-        index = np.take_along_axis(cover.pass_points[start:stop], order, axis=1).reshape(-1)
-        weight = np.take_along_axis(cover.pass_weights[start:stop], order, axis=1).reshape(-1).astype(np.float64)
-        index_t, weight_t = torch.from_numpy(index), torch.from_numpy(weight)
-        values = torch.from_numpy(probabilities.reshape(-1, n_classes)).double() * weight_t[:, None]
-        sums_t.index_add_(0, index_t, values)
-        counts_t.index_add_(0, index_t, weight_t)
-    return sums_t.numpy(), counts_t.numpy(), len(cover), cover.num_passes
+        probabilities = predictor.probabilities(torch.from_numpy(points)).numpy()
+        real = stop - start
+        # Summed in float64, slot after slot in pass order (the Rust core's
+        # accumulate), so a point's passes add up alike in any tiling.
+        _native.accumulate_passes(
+            sums, counts, index[:real].reshape(-1), probabilities[:real].reshape(-1, n_classes), weight[:real].reshape(-1)
+        )
+    return sums, counts, len(cover), cover.num_passes
 
 
 def predict_scene(predictor: Predictor, scene: Any, options: PredictOptions | None = None) -> ScenePrediction:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from contextnet3d.inference import CoverOptions, cover_scene
-from contextnet3d.inference.features import pass_features
+from contextnet3d.inference.features import network_input, pass_batch, pass_features
 from contextnet3d.s3dis import Room, room_blocks
 
 from .conftest import room_arrays
@@ -155,3 +155,39 @@ def test_the_rust_covering_equals_the_numpy_reference_on_a_real_room(real_room: 
     np.testing.assert_array_equal(got.pass_points, expected.pass_points)
     np.testing.assert_array_equal(got.pass_weights, expected.pass_weights)
     np.testing.assert_array_equal(got.grid, expected.grid)
+
+
+@pytest.mark.parametrize("channels", ["xyz", "xyzrgb", "pointnet9"])
+@pytest.mark.parametrize("features", ["pointnet", "centered"])
+def test_the_native_pass_batch_is_the_numpy_features_in_kd_order(real_room: Room, channels: str, features: str) -> None:
+    arrays, _ = room_arrays(real_room)
+    cover = cover_scene(arrays.xy64, arrays.xy64.max(axis=0), CoverOptions(num_point=256, seed=4))
+    take = np.arange(0, cover.num_passes, 7)
+    maxima = arrays.xyz.max(axis=0).astype(np.float64)
+    origins = cover.origins[cover.pass_block[take]]
+    points, weights = cover.pass_points[take], cover.pass_weights[take]
+    rgb = None if channels == "xyz" else arrays.rgb
+    got, index, weight = pass_batch(arrays.xyz, rgb, maxima, points, weights, origins, block_size=1.0, channels=channels, features=features)
+    expected, order = network_input(pass_features(arrays.xyz, rgb, maxima, points, origins, block_size=1.0, features=features), channels)
+    np.testing.assert_array_equal(got.view(np.uint32), expected.view(np.uint32))
+    np.testing.assert_array_equal(index, np.take_along_axis(points, order, axis=1))
+    np.testing.assert_array_equal(weight, np.take_along_axis(weights, order, axis=1))
+
+
+def test_accumulate_adds_every_slot_in_order_in_float64() -> None:
+    from contextnet3d import _native
+
+    rng = np.random.default_rng(3)
+    index = rng.integers(0, 50, 4000)
+    probabilities = rng.random((4000, 5), dtype=np.float32)
+    weight = rng.choice(np.array([1.0, 0.5, 1 / 3], np.float32), 4000)
+    sums, counts = np.zeros((50, 5)), np.zeros(50)
+    _native.accumulate_passes(sums, counts, index, probabilities, weight)
+    expected_sums, expected_counts = np.zeros((50, 5)), np.zeros(50)
+    # np.add.at adds the rows in index order, one after the other: the same sums bit for bit.
+    np.add.at(expected_sums, index, probabilities.astype(np.float64) * weight.astype(np.float64)[:, None])
+    np.add.at(expected_counts, index, weight.astype(np.float64))
+    np.testing.assert_array_equal(sums, expected_sums)
+    np.testing.assert_array_equal(counts, expected_counts)
+    with pytest.raises(ValueError, match="names point 50"):
+        _native.accumulate_passes(sums, counts, np.array([50]), probabilities[:1], weight[:1])

@@ -430,6 +430,26 @@ pub fn kd_order(points: &[[f32; 3]]) -> Result<Vec<u32>> {
     Ok(order)
 }
 
+/// Working memory for ordering many clouds one after another on one thread
+/// (the inference passes order each pass where its features are written).
+#[derive(Default)]
+pub struct KdWorkspace {
+    order: Vec<u32>,
+    scratch: Scratch,
+}
+
+impl KdWorkspace {
+    /// The k-d order of `points` (as [`kd_order`]), in this workspace's buffer.
+    pub fn order(&mut self, points: &[[f32; 3]]) -> Result<&[u32]> {
+        check_cloud_size(points.len())?;
+        memory::try_resize(&mut self.order, points.len(), 0u32, || {
+            format!("kd_order's working memory for a cloud of {} points", points.len())
+        })?;
+        order_cloud_into(points, &mut self.order, &mut self.scratch)?;
+        Ok(&self.order)
+    }
+}
+
 /// The k-d order of each of `points.len() / cloud_size` clouds stored one
 /// after another, written as i64 (numpy's index type) into one flat buffer.
 /// Clouds are ordered in parallel on the pool of [`parallel`].

@@ -7,7 +7,7 @@
 use pyo3::prelude::*;
 
 mod arrays;
-mod cover;
+mod inference;
 mod errors;
 mod kd_order;
 mod s3dis;
@@ -23,7 +23,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // landing there made that load fail inside the call (a RuntimeError instead
     // of KeyboardInterrupt); loading it with the module closes that window.
     numpy::PyArray1::<u8>::zeros(m.py(), 0, false);
-    cover::register(m)?;
+    inference::register(m)?;
     errors::register(m)?;
     kd_order::register(m)?;
     s3dis::register(m)?;

@@ -279,7 +279,7 @@ impl BlockWriter {
 /// which the low bits of the product tell; there, and for results in
 /// float32's subnormal range, the quotient is computed by division.
 #[derive(Clone, Copy)]
-struct Quotient {
+pub(crate) struct Quotient {
     max: f64,
     /// `max > 0`; otherwise every quotient is 0.
     positive: bool,
@@ -287,12 +287,12 @@ struct Quotient {
 }
 
 impl Quotient {
-    fn new(max: f64) -> Self {
+    pub(crate) fn new(max: f64) -> Self {
         Quotient { max, positive: max > 0.0, reciprocal: 1.0 / max }
     }
 
     #[inline]
-    fn of(self, v: f32) -> f32 {
+    pub(crate) fn of(self, v: f32) -> f32 {
         if !self.positive {
             return 0.0;
         }
