@@ -3,8 +3,9 @@
 A 50 M-point LAS tile (an airborne-like survey: 500 m x 400 m, 250 points a square
 metre, UTM-sized coordinates, RGB) is written with laspy in chunks by a child
 process, then labelled by ``label_file_tiled`` (the path of ``contextnet3d predict
---tile-size``) streaming the file in chunks, writing the memory-mapped labels.npy
-and the PLY; the peak RSS of the labelling process is reported (target: under 3 GB
+--tile-size``) streaming the file through ``contextnet3d.scenes.SceneReader``,
+writing the memory-mapped labels.npy, the PLY and the labelled LAS copy
+(``write_las_with_labels``); the peak RSS of the labelling process is reported (target: under 3 GB
 plus the model). The network is deliberately tiny (a per-point linear layer, 256
 points a pass) so the run takes minutes, not days, on a 2-core CPU: the memory
 measured is the pipeline's, and a real network adds its own weights and
@@ -22,7 +23,6 @@ import shutil
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -56,27 +56,6 @@ def generate(path: Path, points: int, chunk: int = 5_000_000) -> None:
             writer.write_points(record)
 
 
-class LasChunks:
-    """A LAS file streamed with laspy's chunk iterator (the benchmark's reader;
-    ``contextnet3d.scenes.SceneReader`` plays this part in the package)."""
-
-    has_colour, has_labels = True, False
-
-    def __init__(self, path: Path) -> None:
-        self.path, self.name = path, str(path)
-
-    def chunks(self, max_points: int) -> Iterator:
-        import laspy
-
-        from contextnet3d.inference.tiles import Chunk
-
-        with laspy.open(self.path) as reader:
-            for points in reader.chunk_iterator(max_points):
-                xyz = np.stack([np.asarray(points.x), np.asarray(points.y), np.asarray(points.z)], axis=1)
-                rgb = np.stack([np.asarray(points.red), np.asarray(points.green), np.asarray(points.blue)], axis=1)
-                yield Chunk(xyz, (rgb >> 8).astype(np.uint8), None)
-
-
 def label(path: Path, out: Path, tile_size: float) -> None:
     import torch
     from torch import nn
@@ -85,29 +64,26 @@ def label(path: Path, out: Path, tile_size: float) -> None:
     from contextnet3d.inference.files import label_file_tiled
     from contextnet3d.s3dis import CLASSES
 
-    torch.set_num_threads(2)
+    # One torch thread: on the shared 2-core machine two only contend.
+    torch.set_num_threads(1)
     torch.manual_seed(0)
     model = nn.Linear(9, len(CLASSES))
     predictor = Predictor.from_model(model, channels="pointnet9", num_point=256, class_names=list(CLASSES))
     options = PredictOptions(stride=1.0, batch_size=64, probabilities=False)
     out.mkdir(parents=True, exist_ok=True)
-    try:
-        import contextnet3d.scenes  # noqa: F401
-
-        las_copy = True
-    except ImportError:
-        las_copy = False
-        print("contextnet3d.scenes is absent: the labelled LAS copy is not written (labels.npy and the PLY are)")
     start = time.perf_counter()
     summary = label_file_tiled(
         predictor, path, out / path.stem, options, color_by="prediction", tile_size=tile_size,
-        run={}, source=LasChunks(path), las_copy=las_copy,
+        run={},
     )  # fmt: skip
     elapsed = time.perf_counter() - start
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     print(f"labelled {summary['points']:,} points in {elapsed:.0f} s ({summary['points'] / elapsed:,.0f} points/s): "
           f"{summary['tiles']} tiles, {summary['blocks']:,} blocks, {summary['passes']:,} passes")  # fmt: skip
     print(f"peak RSS of the labelling process: {peak:.2f} GiB (target < 3 GB + model)")
+    for name in ("labels.npy", "ply", "las"):
+        written = out / f"{path.stem}.{name}"
+        print(f"  {written.name}: {written.stat().st_size / 2**30:.2f} GiB")
 
 
 def main() -> None:

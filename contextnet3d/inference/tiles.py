@@ -56,9 +56,13 @@ class Chunk:
 class ChunkSource(Protocol):
     """A scene read in consecutive chunks, as often as asked."""
 
-    name: str
-    has_colour: bool
-    has_labels: bool
+    # Read-only members, so that sources with computed properties qualify.
+    @property
+    def name(self) -> str: ...
+    @property
+    def has_colour(self) -> bool: ...
+    @property
+    def has_labels(self) -> bool: ...
 
     def chunks(self, max_points: int) -> Iterator[Chunk]: ...
 
