@@ -217,3 +217,36 @@ def test_the_real_sample_scans_are_labelled_point_for_point(shared_data: Path, t
         check_las_copy(source, stem.with_name(stem.name + ".las"), labels)
         truth = np.asarray(laspy.read(source).classification, np.int64)
         assert summary["scores"]["overall_accuracy"] == pytest.approx(float(np.mean(labels == truth)))
+
+
+def test_the_command_line_labels_a_las_tile_by_tile_and_names_a_truncated_one(
+    tiny_run: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from contextnet3d.cli import main
+
+    _, run = tiny_run
+    source = tmp_path / "survey.las"
+    las = write_las(source, colour=True, n=1500, seed=8)
+    out = tmp_path / "out"
+    assert main(["predict", str(run), str(source), "--out", str(out), "--device", "cpu", "--tile-size", "2", "-q"]) == 0
+    labels = np.load(out / "survey.labels.npy")
+    assert labels.shape == (len(las),)
+    check_las_copy(source, out / "survey.las", labels)
+    broken = tmp_path / "broken.las"
+    broken.write_bytes(source.read_bytes()[: len(source.read_bytes()) // 2])
+    assert main(["predict", str(run), str(broken), "--out", str(tmp_path / "o2"), "--device", "cpu"]) == 1
+    err = capsys.readouterr().err
+    assert "broken.las" in err and "truncated" in err
+
+
+def test_a_laz_input_gets_a_laz_copy_with_everything_else_kept(tmp_path: Path) -> None:
+    pytest.importorskip("lazrs", reason="lazrs lets laspy write LAZ")
+    source = tmp_path / "survey.laz"
+    las = write_las(source, colour=True, n=2500, seed=6)
+    predictor, step = probe("xyzrgb", float(las.z.max() - las.z.min()))
+    label_files(predictor, [source], tmp_path / "out", tile_size=2.0)
+    labels = np.load(tmp_path / "out" / "survey.labels.npy")
+    check_labels_follow_the_points(labels, np.asarray(las.z, np.float64), step)
+    copy = tmp_path / "out" / "survey.laz"
+    assert copy.read_bytes()[:4] == b"LASF" and laspy.read(copy).header.are_points_compressed
+    check_las_copy(source, copy, labels)

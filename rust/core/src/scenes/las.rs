@@ -263,7 +263,7 @@ pub fn write_las_with_labels(input: &Path, output: &Path, labels: &[u8], chunk_p
         // after any error (the header's counts refuse the points): it is only
         // dropped once closed, and leaked on an error path (its temporary
         // file is removed by write_via_temporary).
-        let mut writer = std::mem::ManuallyDrop::new(las::Writer::new(file, header.clone()).map_err(to_io)?);
+        let mut writer = std::mem::ManuallyDrop::new(las::Writer::new(file, without_laszip_vlr(header.clone()).map_err(to_io)?).map_err(to_io)?);
         let mut copy = || -> std::io::Result<()> {
         let mut done = 0usize;
         while (done as u64) < total {
@@ -293,6 +293,19 @@ pub fn write_las_with_labels(input: &Path, output: &Path, labels: &[u8], chunk_p
         drop(file);
         keep_header_bounds(input, temporary)
     })
+}
+
+/// The header without its laszip VLR: the `las` writer adds its own for a
+/// compressed output (its `add_laz_vlr` does not drop an existing one), and a
+/// LAZ copy held two of them, which laspy lists as a foreign VLR. Headers
+/// without one (LAS) are returned as they are.
+fn without_laszip_vlr(header: las::Header) -> las::Result<las::Header> {
+    if !header.vlrs().iter().any(las::laz::is_laszip_vlr) {
+        return Ok(header);
+    }
+    let mut builder = las::Builder::from(header);
+    builder.vlrs.retain(|vlr| !las::laz::is_laszip_vlr(vlr));
+    builder.into_header()
 }
 
 /// Where the header's six bounds (max x, min x, max y, min y, max z, min z,
