@@ -77,11 +77,17 @@ def check_las_copy(source: Path, copy: Path, labels: np.ndarray) -> None:
     np.testing.assert_array_equal(np.asarray(labelled.classification), labels)
 
 
-def write_las(path: Path, *, colour: bool, n: int = 3000, seed: int = 0, classified: bool = True) -> laspy.LasData:
+def write_las(
+    path: Path, *, colour: bool, n: int = 3000, seed: int = 0, classified: bool = True, extended: bool = False
+) -> laspy.LasData:
     """A survey-like LAS: UTM-sized offsets, millimetre scales, every usual
-    attribute filled, an extra-bytes dimension and a VLR."""
+    attribute filled, an extra-bytes dimension and a VLR; LAS 1.2 point format
+    3 (1 without colour), or LAS 1.4 point format 7 (6) where ``extended``."""
     rng = np.random.default_rng(seed)
-    header = laspy.LasHeader(point_format=3 if colour else 1, version="1.2")
+    if extended:
+        header = laspy.LasHeader(point_format=7 if colour else 6, version="1.4")
+    else:
+        header = laspy.LasHeader(point_format=3 if colour else 1, version="1.2")
     header.offsets = np.array([500_000.0, 5_000_000.0, 100.0])
     header.scales = np.array([0.001, 0.001, 0.001])
     header.system_identifier = "contextnet3d tests"
@@ -96,7 +102,10 @@ def write_las(path: Path, *, colour: bool, n: int = 3000, seed: int = 0, classif
     las.intensity = rng.integers(0, 65535, n).astype(np.uint16)
     las.return_number = rng.integers(1, 3, n).astype(np.uint8)
     las.number_of_returns = np.full(n, 2, np.uint8)
-    las.scan_angle_rank = rng.integers(-20, 20, n).astype(np.int8)
+    if extended:
+        las.scan_angle = rng.integers(-3000, 3000, n).astype(np.int16)
+    else:
+        las.scan_angle_rank = rng.integers(-20, 20, n).astype(np.int8)
     las.user_data = rng.integers(0, 255, n).astype(np.uint8)
     las.point_source_id = rng.integers(0, 9, n).astype(np.uint16)
     las.gps_time = rng.uniform(0, 1e5, n)
@@ -250,3 +259,13 @@ def test_a_laz_input_gets_a_laz_copy_with_everything_else_kept(tmp_path: Path) -
     copy = tmp_path / "out" / "survey.laz"
     assert copy.read_bytes()[:4] == b"LASF" and laspy.read(copy).header.are_points_compressed
     check_las_copy(source, copy, labels)
+
+
+def test_a_las_1_4_extended_format_is_labelled_and_written_back_with_everything_else_kept(tmp_path: Path) -> None:
+    source = tmp_path / "survey14.las"
+    las = write_las(source, colour=True, n=2000, seed=9, extended=True)
+    predictor, step = probe("xyzrgb", float(las.z.max() - las.z.min()))
+    label_files(predictor, [source], tmp_path / "out")
+    labels = np.load(tmp_path / "out" / "survey14.labels.npy")
+    check_labels_follow_the_points(labels, np.asarray(las.z, np.float64), step)
+    check_las_copy(source, tmp_path / "out" / "survey14.las", labels)

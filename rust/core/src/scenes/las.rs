@@ -291,7 +291,7 @@ pub fn write_las_with_labels(input: &Path, output: &Path, labels: &[u8], chunk_p
         let mut file = std::mem::ManuallyDrop::into_inner(writer).into_inner().map_err(to_io)?;
         std::io::Write::flush(&mut file)?;
         drop(file);
-        keep_header_bounds(input, temporary)
+        keep_header_fields(input, temporary)
     })
 }
 
@@ -308,25 +308,28 @@ fn without_laszip_vlr(header: las::Header) -> las::Result<las::Header> {
     builder.into_header()
 }
 
-/// Where the header's six bounds (max x, min x, max y, min y, max z, min z,
-/// float64 each) lie, in every LAS version.
-const BOUNDS_AT: u64 = 179;
-const BOUNDS_LEN: usize = 48;
+/// Header fields the `las` writer rewrites that a copy keeps from its input,
+/// as (byte offset, length), the same in every LAS version: the global
+/// encoding (the writer sets the WKT bit for point formats 6-10, which some
+/// writers leave clear) and the six bounds, float64 max x, min x, max y,
+/// min y, max z, min z (recomputed from the points on closing and widened by
+/// a scale step: 500012.001 became 500012.0 in a test). The points are the
+/// input's, so its fields are theirs. The header is uncompressed in LAZ too.
+const KEPT_FIELDS: [(u64, usize); 2] = [(6, 2), (179, 48)];
 
-/// Puts the input's header bounds back into the copy. The `las` writer
-/// recomputes them from the points on closing and widens them by a scale
-/// step (500012.001 became 500012.0 in a test); the points are the input's,
-/// so the input's bounds are theirs, and a copy keeps its header. The header
-/// is uncompressed in LAZ too.
-fn keep_header_bounds(input: &Path, copy: &Path) -> std::io::Result<()> {
+/// Puts the input's [`KEPT_FIELDS`] back into the copy.
+fn keep_header_fields(input: &Path, copy: &Path) -> std::io::Result<()> {
     use std::io::{Read, Seek, SeekFrom, Write};
-    let mut bounds = [0u8; BOUNDS_LEN];
     let mut source = std::fs::File::open(input)?;
-    source.seek(SeekFrom::Start(BOUNDS_AT))?;
-    source.read_exact(&mut bounds)?;
     let mut target = std::fs::OpenOptions::new().write(true).open(copy)?;
-    target.seek(SeekFrom::Start(BOUNDS_AT))?;
-    target.write_all(&bounds)
+    for (at, len) in KEPT_FIELDS {
+        let mut bytes = vec![0u8; len];
+        source.seek(SeekFrom::Start(at))?;
+        source.read_exact(&mut bytes)?;
+        target.seek(SeekFrom::Start(at))?;
+        target.write_all(&bytes)?;
+    }
+    Ok(())
 }
 
 /// Whether two existing paths name one file.
