@@ -494,7 +494,7 @@ pub fn write_las_with_labels(input: &Path, output: &Path, labels: &[u8], chunk_p
         // after any error (the header's counts refuse the points): it is only
         // dropped once closed, and leaked on an error path (its temporary
         // file is removed by write_via_temporary).
-        let mut writer = std::mem::ManuallyDrop::new(las::Writer::new(file, header.clone()).map_err(to_io)?);
+        let mut writer = std::mem::ManuallyDrop::new(las::Writer::new(file, without_laszip_vlr(header.clone()).map_err(to_io)?).map_err(to_io)?);
         let mut copy = || -> std::io::Result<()> {
         let mut done = 0usize;
         while (done as u64) < total {
@@ -520,8 +520,47 @@ pub fn write_las_with_labels(input: &Path, output: &Path, labels: &[u8], chunk_p
         };
         copy()?;
         let mut file = std::mem::ManuallyDrop::into_inner(writer).into_inner().map_err(to_io)?;
-        std::io::Write::flush(&mut file)
+        std::io::Write::flush(&mut file)?;
+        drop(file);
+        keep_header_fields(input, temporary)
     })
+}
+
+/// The header without its laszip VLR: the `las` writer adds its own for a
+/// compressed output (its `add_laz_vlr` does not drop an existing one), and a
+/// LAZ copy held two of them, which laspy lists as a foreign VLR. Headers
+/// without one (LAS) are returned as they are.
+fn without_laszip_vlr(header: las::Header) -> las::Result<las::Header> {
+    if !header.vlrs().iter().any(las::laz::is_laszip_vlr) {
+        return Ok(header);
+    }
+    let mut builder = las::Builder::from(header);
+    builder.vlrs.retain(|vlr| !las::laz::is_laszip_vlr(vlr));
+    builder.into_header()
+}
+
+/// Header fields the `las` writer rewrites that a copy keeps from its input,
+/// as (byte offset, length), the same in every LAS version: the global
+/// encoding (the writer sets the WKT bit for point formats 6-10, which some
+/// writers leave clear) and the six bounds, float64 max x, min x, max y,
+/// min y, max z, min z (recomputed from the points on closing and widened by
+/// a scale step: 500012.001 became 500012.0 in a test). The points are the
+/// input's, so its fields are theirs. The header is uncompressed in LAZ too.
+const KEPT_FIELDS: [(u64, usize); 2] = [(6, 2), (179, 48)];
+
+/// Puts the input's [`KEPT_FIELDS`] back into the copy.
+fn keep_header_fields(input: &Path, copy: &Path) -> std::io::Result<()> {
+    use std::io::{Read, Seek, SeekFrom, Write};
+    let mut source = std::fs::File::open(input)?;
+    let mut target = std::fs::OpenOptions::new().write(true).open(copy)?;
+    for (at, len) in KEPT_FIELDS {
+        let mut bytes = vec![0u8; len];
+        source.seek(SeekFrom::Start(at))?;
+        source.read_exact(&mut bytes)?;
+        target.seek(SeekFrom::Start(at))?;
+        target.write_all(&bytes)?;
+    }
+    Ok(())
 }
 
 /// Whether two existing paths name one file.
