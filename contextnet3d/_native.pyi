@@ -10,16 +10,17 @@ __all__ = [
     "DataFormatError",
     "LockedOutput",
     "check_block_arguments",
+    "check_block_options",
     "check_disk",
     "check_paths",
     "check_threads",
     "RandomBlockSampler",
-    "collect_room",
     "farthest_point_sample",
     "find_rooms",
     "kd_order",
     "load_room",
     "num_threads",
+    "prepare_run",
     "random_blocks",
     "read_prepared_header",
     "read_room_file",
@@ -27,7 +28,6 @@ __all__ = [
     "room_blocks",
     "sample_surface",
     "set_num_threads",
-    "split_room",
     "verify_prepared",
 ]
 
@@ -67,7 +67,8 @@ def set_num_threads(num_threads: int) -> None:
 def num_threads() -> int:
     """The worker-thread count of the parallel kernels."""
 
-# --- S3DIS preparation (rust/py/src/s3dis.rs); typed wrappers in contextnet3d.s3dis ---
+# --- S3DIS preparation (rust/py/src/{s3dis,options,prepare}.rs); typed wrappers in contextnet3d.s3dis ---
+# `options` is a contextnet3d.blocks.BlockOptions (any object with its fields).
 
 def load_room(
     room_dir: str, *, on_bad_line: Literal["error", "skip"] = "error"
@@ -78,14 +79,8 @@ def room_blocks(
     xyz: npt.ArrayLike,
     rgb: npt.ArrayLike,
     label: npt.ArrayLike,
+    options: Any,
     *,
-    block_size: float,
-    stride: float,
-    num_point: int,
-    min_points: int,
-    sampling: str,
-    features: str,
-    seed: int,
     xy64: npt.ArrayLike | None = None,
     sources: list[tuple[str, int]] = ...,
 ) -> tuple[
@@ -101,14 +96,9 @@ def random_blocks(
     xyz: npt.ArrayLike,
     rgb: npt.ArrayLike,
     label: npt.ArrayLike,
+    options: Any,
     *,
     count: int,
-    block_size: float,
-    num_point: int,
-    min_points: int,
-    sampling: str,
-    features: str,
-    seed: int,
     attempts: int,
 ) -> tuple[
     npt.NDArray[np.float32],
@@ -128,12 +118,8 @@ class RandomBlockSampler:
         xyz: npt.ArrayLike,
         rgb: npt.ArrayLike,
         label: npt.ArrayLike,
+        options: Any,
         *,
-        block_size: float,
-        num_point: int,
-        min_points: int,
-        sampling: str,
-        features: str,
         attempts: int,
     ) -> RandomBlockSampler: ...
     def draw(
@@ -192,25 +178,21 @@ def check_disk(
 ) -> None:
     """Refuses a run whose estimated output exceeds OUT's free disk."""
 
-def collect_room(
-    room: tuple[str, str, str, bool], out: LockedOutput, *, on_bad_line: str = "error"
-) -> dict[str, Any]:
-    """Caches one room as out/<area>/<room>.room; the outcome as a dict."""
+def check_block_options(options: Any) -> None:
+    """Checks a contextnet3d.blocks.BlockOptions as the kernels take it (ValueError naming the field)."""
 
-def split_room(
-    room: tuple[str, str, str, bool],
-    out: LockedOutput,
+def prepare_run(
+    input: str,
+    out: str,
+    options: Any = None,
     *,
-    block_size: float,
-    stride: float,
-    num_point: int,
-    min_points: int,
-    sampling: str,
-    features: str,
-    seed: int,
+    areas: list[int] = ...,
     on_bad_line: str = "error",
+    wait_for_lock: bool = False,
+    progress: Any = None,
 ) -> dict[str, Any]:
-    """Cuts one room into out/<area>/<room>.blocks; the outcome as a dict."""
+    """The core's preparation loop: collect (options None) or split every room of input into out;
+    {"rooms": [...], "failures": [(room, exception)], "summary": str}."""
 
 def read_room_file(path: str) -> dict[str, Any]:
     """Fields of a cached .room file (as load_room)."""

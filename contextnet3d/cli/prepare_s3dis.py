@@ -64,6 +64,7 @@ def register(datasets: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from contextnet3d.blocks import BlockOptions
     from contextnet3d.s3dis import collect, export_hdf5, prepare
 
     try:
@@ -82,11 +83,12 @@ def run(args: argparse.Namespace) -> int:
                              progress=not args.quiet, raise_on_failure=False,
                              wait_for_lock=args.wait_for_lock)  # fmt: skip
         else:
-            result = prepare(
-                args.raw, args.out,
+            options = BlockOptions(
                 block_size=args.block_size, stride=args.stride, num_point=args.num_point,
-                min_points=args.min_points, sampling=args.sampling, features=args.features,
-                seed=args.seed, areas=args.areas, on_bad_line=args.on_bad_line,
+                min_points=args.min_points, sampling=args.sampling, features=args.features, seed=args.seed,
+            )  # fmt: skip
+            result = prepare(
+                args.raw, args.out, options, areas=args.areas, on_bad_line=args.on_bad_line,
                 progress=not args.quiet, raise_on_failure=False, wait_for_lock=args.wait_for_lock,
             )  # fmt: skip
         print(("collect: " if args.collect else "split: ") + result.summary())

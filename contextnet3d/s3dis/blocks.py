@@ -4,16 +4,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from contextnet3d import _native
+from contextnet3d.blocks import BlockOptions, Features, Sampling, block_options
 from contextnet3d.s3dis.room import Room
 
-Sampling = Literal["no-replacement", "pointnet"]
-Features = Literal["pointnet", "centered"]
+__all__ = ["BlockOptions", "Blocks", "Features", "RandomBlockSampler", "Sampling", "random_blocks", "room_blocks"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,17 +40,7 @@ class Blocks:
         return int(self.origins.shape[0])
 
 
-def room_blocks(
-    room: Room,
-    *,
-    block_size: float = 1.0,
-    stride: float = 1.0,
-    num_point: int = 4096,
-    min_points: int = 100,
-    sampling: Sampling = "no-replacement",
-    features: Features = "pointnet",
-    seed: int = 0,
-) -> Blocks:
+def room_blocks(room: Room, options: BlockOptions | None = None, **changes: Any) -> Blocks:
     """Cuts a room into ``block_size`` squares on a ``stride`` grid (z unbounded).
 
     The grid is PointNet's: ``ceil((max - block_size) / stride) + 1`` blocks per
@@ -68,30 +58,16 @@ def room_blocks(
     file and line.
 
     Args:
-        sampling: ``"no-replacement"`` (default) draws distinct points, or all
-            points plus evenly spread copies when a block has fewer than
-            ``num_point``; ``"pointnet"`` is PointNet's rule (with replacement
-            when the block has more points, the identity when exactly
-            ``num_point``, all plus random duplicates when fewer).
-        features: ``"pointnet"`` centres x, y on ``min + block_size / 2`` with
-            the minimum over the block's *sampled* points (PointNet's quirk: the
-            frame moves with the sample); ``"centered"`` centres on the block's
-            geometric centre ``origin + block_size / 2``, so ``cx, cy`` lie in
-            ``[-block_size/2, block_size/2]`` whatever the sample.
-        seed: every block draws from its own stream derived from ``seed`` and
-            its grid cell, so results do not depend on the thread count.
+        room: the room (or any scene) shifted to its minimum corner.
+        options: the block parameters (default :class:`BlockOptions`()).
+        **changes: fields of :class:`BlockOptions` to change, e.g.
+            ``stride=0.5`` (the keywords of earlier versions).
     """
     arrays = _native.room_blocks(
         room.xyz,
         room.rgb,
         room.label,
-        block_size=block_size,
-        stride=stride,
-        num_point=num_point,
-        min_points=min_points,
-        sampling=sampling,
-        features=features,
-        seed=seed,
+        block_options(options, changes),
         xy64=room.xy64,
         sources=list(room.sources),
     )
@@ -99,16 +75,7 @@ def room_blocks(
 
 
 def random_blocks(
-    room: Room,
-    count: int,
-    *,
-    block_size: float = 1.0,
-    num_point: int = 4096,
-    min_points: int = 100,
-    sampling: Sampling = "no-replacement",
-    features: Features = "pointnet",
-    seed: int = 0,
-    attempts: int = 16,
+    room: Room, count: int, options: BlockOptions | None = None, *, attempts: int = 16, **changes: Any
 ) -> Blocks:
     """Draws ``count`` blocks at random places, for training: a different set
     of crops each epoch (pass the epoch in ``seed``) instead of the same grid.
@@ -122,19 +89,16 @@ def random_blocks(
     :func:`room_blocks`; with ``features="centered"`` the drawn point is the
     centre of the frame. Block ``k`` draws from its own stream of ``seed``, so
     results do not depend on the thread count.
+
+    Args:
+        room: the room (or any scene) shifted to its minimum corner.
+        count: blocks to draw.
+        options: the block parameters (``stride`` is not used).
+        attempts: draws per block before the fullest is kept.
+        **changes: fields of :class:`BlockOptions` to change, e.g. ``seed=epoch``.
     """
     arrays = _native.random_blocks(
-        room.xyz,
-        room.rgb,
-        room.label,
-        count=count,
-        block_size=block_size,
-        num_point=num_point,
-        min_points=min_points,
-        sampling=sampling,
-        features=features,
-        seed=seed,
-        attempts=attempts,
+        room.xyz, room.rgb, room.label, block_options(options, changes), count=count, attempts=attempts
     )
     return Blocks(*arrays)
 
@@ -152,34 +116,18 @@ class RandomBlockSampler:
 
     Args:
         room: the room (xyz shifted to the origin).
-        block_size, num_point, min_points, sampling, features, attempts: as
-            for :func:`random_blocks`.
+        options: the block parameters (``stride`` and ``seed`` are not used:
+            each draw gives its seed).
+        attempts: as for :func:`random_blocks`.
+        **changes: fields of :class:`BlockOptions` to change.
 
     Raises:
         ValueError: bad options or arrays.
     """
 
-    def __init__(
-        self,
-        room: Room,
-        *,
-        block_size: float = 1.0,
-        num_point: int = 4096,
-        min_points: int = 100,
-        sampling: Sampling = "no-replacement",
-        features: Features = "pointnet",
-        attempts: int = 16,
-    ) -> None:
+    def __init__(self, room: Room, options: BlockOptions | None = None, *, attempts: int = 16, **changes: Any) -> None:
         self._sampler = _native.RandomBlockSampler(
-            room.xyz,
-            room.rgb,
-            room.label,
-            block_size=block_size,
-            num_point=num_point,
-            min_points=min_points,
-            sampling=sampling,
-            features=features,
-            attempts=attempts,
+            room.xyz, room.rgb, room.label, block_options(options, changes), attempts=attempts
         )
 
     def draw(self, count: int, seed: int) -> Blocks:

@@ -1,11 +1,12 @@
-"""Bulk preparation of S3DIS from Python: the same Rust code as the
-``contextnet3d-blocks`` CLI, driven room by room with a tqdm progress bar;
-the manifest is written and read with polars."""
+"""Bulk preparation of S3DIS from Python: the Rust core's preparation loop,
+the same as the ``contextnet3d-blocks`` CLI's, with a tqdm progress bar;
+the manifest is read back with polars."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -16,8 +17,8 @@ import polars as pl
 from tqdm.auto import tqdm
 
 from contextnet3d import DataFormatError, _native
-from contextnet3d.io import write_atomically
-from contextnet3d.s3dis.blocks import Blocks, Features, Sampling
+from contextnet3d.blocks import BlockOptions, block_options
+from contextnet3d.s3dis.blocks import Blocks
 from contextnet3d.s3dis.room import ReportEntry, Room
 from contextnet3d.s3dis.store import read_container
 
@@ -55,8 +56,11 @@ class Preparation:
             ``"skipped"`` / ``"redone"``, reason, output, points, origins,
             counts, report).
         failures: (``"Area_N/room"``, error) for rooms that failed.
-        manifest: one row per block (empty for ``collect``).
+        manifest: one row per block (empty for ``collect``), as written to
+            ``out/manifest.parquet``.
         kind: ``"split"`` or ``"collect"``, the job that ran.
+        totals: the core's summary line (rooms by outcome, points and, for a
+            split, blocks), the same words as ``contextnet3d-blocks``.
     """
 
     out: Path
@@ -64,87 +68,71 @@ class Preparation:
     failures: list[tuple[str, Exception]] = field(default_factory=list)
     manifest: pl.DataFrame = field(default_factory=lambda: pl.DataFrame(schema=MANIFEST_SCHEMA))
     kind: str = "split"
+    totals: str = ""
 
     @property
     def report(self) -> list[ReportEntry]:
         return [ReportEntry(*entry) for room in self.rooms for entry in room["report"]]
 
     def summary(self) -> str:
-        outcomes = [room["outcome"] for room in self.rooms]
+        text = self.totals
         report = self.report
-        text = (
-            f"{len(self.rooms)} rooms ({outcomes.count('written')} written, "
-            f"{outcomes.count('skipped')} already done, {outcomes.count('redone')} redone), "
-            f"{sum(room['points'] for room in self.rooms)} points"
-        )
-        if self.kind == "split":  # a collect makes no blocks
-            text += f", {self.manifest.height} blocks"
         if report:
             repaired = sum(entry.action == "repaired" for entry in report)
             text += f"; {repaired} lines repaired, {len(report) - repaired} skipped (see {self.out / REPORT})"
         return text
 
 
-def _write_report(out: Path, rooms: list[dict[str, Any]]) -> None:
-    rows = [(room["area"], room["name"], *entry) for room in rooms for entry in room["report"]]
-    frame = pl.DataFrame(rows, schema=REPORT_SCHEMA, orient="row")
-    write_atomically(out / REPORT, lambda p: frame.write_csv(p, separator="\t"))
+class _RoomsBar:
+    """The core loop's progress events on a tqdm bar (created once the rooms
+    are known); a redone room is printed above it."""
 
+    def __init__(self, desc: str, enabled: bool) -> None:
+        self.desc = desc
+        self.enabled = enabled
+        self.bar: tqdm[Any] | None = None
 
-def _manifest(rooms: list[dict[str, Any]]) -> pl.DataFrame:
-    frames = [
-        pl.DataFrame(
-            {
-                "area": [room["area"]] * len(room["counts"]),
-                "room": [room["name"]] * len(room["counts"]),
-                "x0": room["origins"][:, 0],
-                "y0": room["origins"][:, 1],
-                "n_points": room["counts"],
-                "shard": [room["output"]] * len(room["counts"]),
-                "row": np.arange(len(room["counts"]), dtype=np.int64),
-            },
-            schema=MANIFEST_SCHEMA,
-        )
-        for room in rooms
-    ]
-    return pl.concat(frames) if frames else pl.DataFrame(schema=MANIFEST_SCHEMA)
+    def __call__(self, event: str, room: str, total: int, note: str) -> None:
+        if event == "planned":
+            self.bar = tqdm(total=total, unit="room", desc=self.desc, disable=not self.enabled)
+        elif self.bar is not None and event == "started":
+            self.bar.set_postfix_str(room)
+        elif self.bar is not None and event == "finished":
+            if note:
+                self.bar.write(f"{room}: {note}")
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _run(
     raw: str | os.PathLike[str],
     out: str | os.PathLike[str],
+    options: BlockOptions | None,
     areas: Sequence[int] | None,
+    on_bad_line: Literal["error", "skip"],
     progress: bool,
-    work: Callable[[tuple[str, str, str, bool], Any], dict[str, Any]],
-    kind: str,
-    split: tuple[float, float, int, int] | None,
     wait_for_lock: bool,
-    finish: Callable[[Preparation], None] | None = None,
 ) -> Preparation:
-    """The loop over rooms both jobs share: RAW and OUT checked, the rooms
-    found, the estimated output checked against the free disk, then OUT
-    locked for the whole run (another run into it, from Python or the CLI,
-    fails naming this one) while every room and the report are written."""
-    out_path = Path(out)
-    _native.check_paths(os.fspath(raw), os.fspath(out_path))
-    sources = _native.find_rooms(os.fspath(raw), areas=list(areas or []))
-    _native.check_disk(sources, os.fspath(out_path), split=split)
-    result = Preparation(out=out_path, kind=kind)
-    with _native.LockedOutput(os.fspath(out_path), wait=wait_for_lock) as lock:
-        bar = tqdm(sources, unit="room", desc=kind, disable=not progress)
-        for source in bar:
-            bar.set_postfix_str(f"{source[0]}/{source[1]}")
-            try:
-                done = work(source, lock)
-            except (DataFormatError, OSError) as error:
-                result.failures.append((f"{source[0]}/{source[1]}", error))
-                continue
-            if done["outcome"] == "redone":
-                bar.write(f"{done['area']}/{done['name']}: redone ({done['reason']})")
-            result.rooms.append(done)
-        _write_report(out_path, result.rooms)
-        if finish is not None:
-            finish(result)
+    """The core's preparation loop (the same as ``contextnet3d-blocks``'s):
+    RAW and OUT checked, the rooms found, the estimated output checked
+    against the free disk, OUT locked for the whole run (another run into
+    it, from Python or the CLI, fails naming this one) while every room,
+    the report and (for a split, ``options`` given) the manifest are written."""
+    kind = "collect" if options is None else "split"
+    bar = _RoomsBar(kind, progress)
+    try:
+        done = _native.prepare_run(
+            os.fspath(raw), os.fspath(out), options,
+            areas=list(areas or []), on_bad_line=on_bad_line, wait_for_lock=wait_for_lock, progress=bar,
+        )  # fmt: skip
+    finally:
+        bar.close()
+    result = Preparation(out=Path(out), rooms=done["rooms"], failures=done["failures"], kind=kind, totals=done["summary"])
+    if options is not None:
+        result.manifest = load_manifest(out)
     return result
 
 
@@ -153,28 +141,22 @@ def _raise_failures(result: Preparation) -> None:
         return
     listing = "; ".join(f"{room}: {error}" for room, error in result.failures)
     hint = " (rerun with on_bad_line='skip' to drop lines that cannot be repaired; finished rooms are kept)"
-    first = result.failures[0][1]
-    # _run records only DataFormatError and OSError: raise the first one's type.
-    kind = type(first)
+    # Raised as the first failure's type (DataFormatError, OSError, ...).
+    kind = type(result.failures[0][1])
     raise kind(f"{len(result.failures)} rooms failed: {listing}{hint}")
 
 
 def prepare(
     raw: str | os.PathLike[str],
     out: str | os.PathLike[str],
+    options: BlockOptions | None = None,
     *,
-    block_size: float = 1.0,
-    stride: float = 1.0,
-    num_point: int = 4096,
-    min_points: int = 100,
-    sampling: Sampling = "no-replacement",
-    features: Features = "pointnet",
-    seed: int = 0,
     areas: Sequence[int] | None = None,
     on_bad_line: Literal["error", "skip"] = "error",
     progress: bool = True,
     raise_on_failure: bool = True,
     wait_for_lock: bool = False,
+    **changes: Any,
 ) -> Preparation:
     """Cuts every room under ``raw`` into blocks: ``out/Area_N/<room>.blocks``
     (one shard per room), ``out/manifest.parquet`` (one row per block: area,
@@ -187,6 +169,9 @@ def prepare(
     under a temporary name and renamed; a rerun keeps rooms already done with
     the same parameters from the same input files (names, sizes, modification
     times) whose every array matches its checksum, and redoes the others.
+    The loop is the Rust core's, the same as ``contextnet3d-blocks split``'s
+    (docs/preparation.md); a Ctrl-C stops it between rooms (KeyboardInterrupt),
+    and the same call again resumes.
 
     One run at a time writes into ``out``: it is locked for the run (the
     ``contextnet3d-blocks`` CLI takes the same lock). Another run there makes
@@ -196,28 +181,23 @@ def prepare(
 
     A room that fails does not stop the others; with ``raise_on_failure`` the
     failures are raised together at the end (after the manifest of the rooms
-    that succeeded is written). Block parameters are those of
-    :func:`contextnet3d.s3dis.room_blocks`.
+    that succeeded is written).
+
+    Args:
+        raw: the input (see above).
+        out: the output folder.
+        options: the block parameters (:class:`contextnet3d.blocks.BlockOptions`).
+        areas: only these area numbers (default all).
+        on_bad_line: lines no repair makes valid: fail the room, or skip them.
+        progress: show a tqdm bar.
+        raise_on_failure: raise the rooms' failures at the end.
+        wait_for_lock: wait for another run into ``out`` instead of failing.
+        **changes: fields of :class:`BlockOptions` to change (``stride=0.5``).
     """
-
-    _native.check_block_arguments(
-        block_size=block_size, stride=stride, num_point=num_point, min_points=min_points,
-        seed=seed, sampling=sampling, features=features,
-    )  # fmt: skip
-
-    def work(source: tuple[str, str, str, bool], lock: Any) -> dict[str, Any]:
-        return _native.split_room(
-            source, lock,
-            block_size=block_size, stride=stride, num_point=num_point, min_points=min_points,
-            sampling=sampling, features=features, seed=seed, on_bad_line=on_bad_line,
-        )  # fmt: skip
-
-    def write_manifest(result: Preparation) -> None:
-        result.manifest = _manifest(result.rooms)
-        write_atomically(result.out / MANIFEST, lambda p: result.manifest.write_parquet(p))
-
-    split = (block_size, stride, num_point, min_points)
-    result = _run(raw, out, areas, progress, work, "split", split, wait_for_lock, write_manifest)
+    options = block_options(options, changes)
+    # A run also takes the command line's ranges (no kilometre blocks, no 16-fold overlap).
+    _native.check_block_arguments(**dataclasses.asdict(options))
+    result = _run(raw, out, options, areas, on_bad_line, progress, wait_for_lock)
     if raise_on_failure:
         _raise_failures(result)
     return result
@@ -236,11 +216,7 @@ def collect(
     """Parses every raw room once into ``out/Area_N/<room>.room``, binary and
     memory-mappable (:func:`read_room_file`); :func:`prepare` accepts ``out``
     as its input. Resumable like :func:`prepare`."""
-
-    def work(source: tuple[str, str, str, bool], lock: Any) -> dict[str, Any]:
-        return _native.collect_room(source, lock, on_bad_line=on_bad_line)
-
-    result = _run(raw, out, areas, progress, work, "collect", None, wait_for_lock)
+    result = _run(raw, out, None, areas, on_bad_line, progress, wait_for_lock)
     if raise_on_failure:
         _raise_failures(result)
     return result

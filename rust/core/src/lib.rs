@@ -10,6 +10,7 @@ pub mod error;
 pub mod kd_order;
 pub mod memory;
 pub mod parallel;
+pub mod prepare;
 pub mod random;
 pub mod s3dis;
 pub mod sampling;

@@ -9,6 +9,8 @@ use pyo3::prelude::*;
 mod arrays;
 mod errors;
 mod kd_order;
+mod options;
+mod prepare;
 mod s3dis;
 mod sampling;
 mod store;
@@ -23,6 +25,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     numpy::PyArray1::<u8>::zeros(m.py(), 0, false);
     errors::register(m)?;
     kd_order::register(m)?;
+    options::register(m)?;
+    prepare::register(m)?;
     s3dis::register(m)?;
     sampling::register(m)?;
     store::register(m)?;

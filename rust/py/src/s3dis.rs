@@ -4,8 +4,8 @@
 use std::borrow::Cow;
 use std::path::PathBuf;
 
-use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone, RoomSource};
-use contextnet3d_core::blocks::{self, BlockOptions, BlockPlan, RandomBlockOptions, RandomBlockSampler};
+use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone};
+use contextnet3d_core::blocks::{self, BlockPlan, RandomBlockOptions, RandomBlockSampler};
 use contextnet3d_core::s3dis::{self, BadLinePolicy, ReportEntry, Room, SourceFile};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -15,7 +15,7 @@ use pyo3::types::PyDict;
 
 use crate::arrays;
 use crate::errors::{guarded, IntoPyResult};
-use crate::store::PyLockedOutput;
+use crate::options::PyBlockOptions;
 
 type Report = Vec<(String, u64, &'static str, String, String)>;
 
@@ -68,28 +68,6 @@ fn load_room<'py>(py: Python<'py>, room_dir: PathBuf, on_bad_line: &str) -> PyRe
     let room = py.detach(|| s3dis::load_room(&room_dir, policy)).into_py_result()?;
     room_dict(py, room)
 }
-}
-
-/// `BlockOptions` from the keyword arguments `room_blocks` and `split_room`
-/// share; unknown `sampling` / `features` names are a `ValueError`.
-fn block_options(
-    block_size: f64,
-    stride: f64,
-    num_point: usize,
-    min_points: usize,
-    sampling: &str,
-    features: &str,
-    seed: u64,
-) -> PyResult<BlockOptions> {
-    Ok(BlockOptions {
-        block_size,
-        stride,
-        num_point,
-        min_points,
-        sampling: sampling.parse().into_py_result()?,
-        features: features.parse().into_py_result()?,
-        seed,
-    })
 }
 
 /// A room's points, colours and labels as the Rust core takes them.
@@ -165,24 +143,18 @@ guarded! {
 /// extent (PointNet's rule); `sources` ((path, first point) per file) lets
 /// an error about one point name its file and line.
 #[pyfunction]
-#[pyo3(signature = (xyz, rgb, label, *, block_size, stride, num_point, min_points, sampling, features, seed, xy64 = None, sources = Vec::new()))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (xyz, rgb, label, options, *, xy64 = None, sources = Vec::new()))]
 fn room_blocks<'py>(
     py: Python<'py>,
     xyz: &Bound<'py, PyAny>,
     rgb: &Bound<'py, PyAny>,
     label: &Bound<'py, PyAny>,
-    block_size: f64,
-    stride: f64,
-    num_point: usize,
-    min_points: usize,
-    sampling: &str,
-    features: &str,
-    seed: u64,
+    options: PyBlockOptions,
     xy64: Option<&Bound<'py, PyAny>>,
     sources: Vec<(PathBuf, usize)>,
 ) -> PyResult<BlockArrays<'py>> {
-    let options = block_options(block_size, stride, num_point, min_points, sampling, features, seed)?;
+    let PyBlockOptions(options) = options;
+    let num_point = options.num_point;
     let room = RoomArrays::new(xyz, rgb, label)?;
     let (points, colours, labels) = room.views()?;
     let sources: Vec<SourceFile> = sources.into_iter().map(|(path, first)| SourceFile { path, first }).collect();
@@ -215,24 +187,19 @@ guarded! {
 /// Draws blocks at random places; see `contextnet3d.s3dis.random_blocks`.
 /// Returns (features, labels, indices, origins, counts).
 #[pyfunction]
-#[pyo3(signature = (xyz, rgb, label, *, count, block_size, num_point, min_points, sampling, features, seed, attempts))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (xyz, rgb, label, options, *, count, attempts))]
 fn random_blocks<'py>(
     py: Python<'py>,
     xyz: &Bound<'py, PyAny>,
     rgb: &Bound<'py, PyAny>,
     label: &Bound<'py, PyAny>,
+    options: PyBlockOptions,
     count: usize,
-    block_size: f64,
-    num_point: usize,
-    min_points: usize,
-    sampling: &str,
-    features: &str,
-    seed: u64,
     attempts: usize,
 ) -> PyResult<BlockArrays<'py>> {
-    // The stride is the grid's; any valid value will do here.
-    let block = block_options(block_size, 1.0, num_point, min_points, sampling, features, seed)?;
+    // The stride is the grid's and not used here.
+    let PyBlockOptions(block) = options;
+    let num_point = block.num_point;
     let options = RandomBlockOptions { count, block, attempts };
     options.validate().into_py_result()?;
     let room = RoomArrays::new(xyz, rgb, label)?;
@@ -251,22 +218,17 @@ struct PyRandomBlockSampler {
 #[pymethods]
 impl PyRandomBlockSampler {
     #[new]
-    #[pyo3(signature = (xyz, rgb, label, *, block_size, num_point, min_points, sampling, features, attempts))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (xyz, rgb, label, options, *, attempts))]
     fn new(
         py: Python<'_>,
         xyz: &Bound<'_, PyAny>,
         rgb: &Bound<'_, PyAny>,
         label: &Bound<'_, PyAny>,
-        block_size: f64,
-        num_point: usize,
-        min_points: usize,
-        sampling: &str,
-        features: &str,
+        options: PyBlockOptions,
         attempts: usize,
     ) -> PyResult<Self> {
-        // The stride is the grid's; any valid value will do here.
-        let block = block_options(block_size, 1.0, num_point, min_points, sampling, features, 0)?;
+        // The stride is the grid's and the seed is each draw's: neither is used here.
+        let PyBlockOptions(block) = options;
         let room = RoomArrays::new(xyz, rgb, label)?;
         let (points, colours, labels) = room.views()?;
         let sampler = py.detach(|| RandomBlockSampler::new(&points, colours, labels, &block, attempts)).into_py_result()?;
@@ -287,11 +249,6 @@ impl PyRandomBlockSampler {
 /// A room to prepare, as Python sees it: (area, name, path, cached).
 type SourceTuple = (String, String, PathBuf, bool);
 
-fn source(tuple: SourceTuple) -> RoomSource {
-    let (area, name, path, cached) = tuple;
-    RoomSource { area, name, path, cached }
-}
-
 guarded! {
 /// The rooms under a raw tree, an Area folder or a collect output, in
 /// (area number, room name) order, as (area, name, path, cached) tuples.
@@ -303,7 +260,7 @@ fn find_rooms(py: Python<'_>, input: PathBuf, areas: Vec<u32>) -> PyResult<Vec<S
 }
 }
 
-fn done_dict(py: Python<'_>, done: RoomDone) -> PyResult<Bound<'_, PyDict>> {
+pub fn done_dict(py: Python<'_>, done: RoomDone) -> PyResult<Bound<'_, PyDict>> {
     let dict = PyDict::new(py);
     let (outcome, reason) = match done.outcome {
         Outcome::Written => ("written", None),
@@ -323,49 +280,6 @@ fn done_dict(py: Python<'_>, done: RoomDone) -> PyResult<Bound<'_, PyDict>> {
 }
 
 guarded! {
-/// Caches one room as `<out>/<area>/<room>.room` (skipped when complete);
-/// `out` is the folder's `LockedOutput`.
-#[pyfunction]
-#[pyo3(signature = (room, out, *, on_bad_line = "error"))]
-fn collect_room<'py>(py: Python<'py>, room: SourceTuple, out: PyRef<'py, PyLockedOutput>, on_bad_line: &str) -> PyResult<Bound<'py, PyDict>> {
-    let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
-    let room = source(room);
-    let out = out.held()?;
-    let done = py.detach(|| prepare::collect_room(&room, out, policy)).into_py_result()?;
-    done_dict(py, done)
-}
-}
-
-guarded! {
-/// Cuts one room into `<out>/<area>/<room>.blocks` (skipped when complete
-/// with the same parameters and input, redone when damaged or stale); `out`
-/// is the folder's `LockedOutput`.
-#[pyfunction]
-#[pyo3(signature = (room, out, *, block_size, stride, num_point, min_points, sampling, features, seed, on_bad_line = "error"))]
-#[allow(clippy::too_many_arguments)]
-fn split_room<'py>(
-    py: Python<'py>,
-    room: SourceTuple,
-    out: PyRef<'py, PyLockedOutput>,
-    block_size: f64,
-    stride: f64,
-    num_point: usize,
-    min_points: usize,
-    sampling: &str,
-    features: &str,
-    seed: u64,
-    on_bad_line: &str,
-) -> PyResult<Bound<'py, PyDict>> {
-    let options = block_options(block_size, stride, num_point, min_points, sampling, features, seed)?;
-    let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
-    let room = source(room);
-    let out = out.held()?;
-    let done = py.detach(|| prepare::split_room(&room, out, &options, policy)).into_py_result()?;
-    done_dict(py, done)
-}
-}
-
-guarded! {
 /// Reads a cached `.room` file back (the fields of a `Room`).
 #[pyfunction]
 fn read_room_file<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
@@ -380,7 +294,5 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(random_blocks, m)?)?;
     m.add_class::<PyRandomBlockSampler>()?;
     m.add_function(wrap_pyfunction!(find_rooms, m)?)?;
-    m.add_function(wrap_pyfunction!(collect_room, m)?)?;
-    m.add_function(wrap_pyfunction!(split_room, m)?)?;
     m.add_function(wrap_pyfunction!(read_room_file, m)?)
 }

@@ -5,10 +5,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use contextnet3d_core::s3dis::prepare;
+use contextnet3d_core::prepare::run::Job;
 use contextnet3d_core::Result;
 
-use super::{finish, for_each_room, RoomSelection};
+use super::{finish, RoomSelection};
 
 /// Parse raw rooms once into memory-mappable room files.
 #[derive(Debug, clap::Args)]
@@ -23,8 +23,6 @@ pub struct Args {
 
 pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
     let start = Instant::now();
-    let (rooms, out) = args.rooms.start(&args.raw, &args.out, None)?;
-    let policy = args.rooms.policy();
-    let (done, failed) = for_each_room(&rooms, quiet, |source| prepare::collect_room(source, &out, policy));
-    finish(out.dir(), &done, &failed, "collect", start.elapsed().as_secs_f64())
+    let run = args.rooms.run(args.raw.clone(), args.out.clone(), Job::Collect, quiet)?;
+    finish(&args.out, &run, &Job::Collect, start.elapsed().as_secs_f64())
 }

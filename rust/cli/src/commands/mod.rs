@@ -1,14 +1,15 @@
-//! The subcommands and what they share: options, the per-room loop, the
-//! summary and the report of repaired or skipped lines.
+//! The subcommands and what they share: options, the progress of the
+//! core's loop over rooms ([`contextnet3d_core::prepare::run`]) and the end
+//! of a run (summary, failures, exit code).
 
-use std::path::Path;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use contextnet3d_core::s3dis::output_lock::LockedOutput;
-use contextnet3d_core::s3dis::prepare::{self, Outcome, RoomDone, RoomSource, Summary};
+use contextnet3d_core::prepare::run::{self as prepare_run, Job, Progress, Run, RunOptions};
+use contextnet3d_core::prepare::{Outcome, RoomDone, RoomSource, REPORT};
 use contextnet3d_core::s3dis::run_arguments::{self, Naming};
-use contextnet3d_core::blocks::BlockOptions;
 use contextnet3d_core::s3dis::{Action, BadLinePolicy};
 use contextnet3d_core::{parallel, Error, Result};
 
@@ -65,22 +66,57 @@ struct RoomSelection {
 }
 
 impl RoomSelection {
-    /// What every run does before its first room, in this order so that
-    /// nothing is made when anything is wrong: RAW and OUT checked, the
-    /// rooms found, the estimated output checked against the free disk
-    /// (`options` None for collect), and OUT created and locked.
-    fn start(&self, input: &Path, out: &Path, options: Option<&BlockOptions>) -> Result<(Vec<RoomSource>, LockedOutput)> {
-        run_arguments::check_paths(input, out)?;
-        let rooms = prepare::find_rooms(input, &self.areas)?;
-        run_arguments::check_disk(&rooms, out, options)?;
-        let lock = LockedOutput::acquire(out, self.wait_for_lock, &mut |holder| {
-            eprintln!("waiting for the run that is writing to {} ({holder})", out.display());
-        })?;
-        Ok((rooms, lock))
+    /// The core's run over the rooms of `input` into `out`, with a progress
+    /// bar: it checks RAW and OUT, finds the rooms, checks the estimated
+    /// output against the free disk and locks OUT before the first room, so
+    /// that nothing is made when anything is wrong.
+    fn run(&self, input: PathBuf, out: PathBuf, job: Job, quiet: bool) -> Result<Run> {
+        let options = RunOptions {
+            input,
+            out,
+            job,
+            areas: self.areas.clone(),
+            policy: self.on_bad_line.into(),
+            wait_for_lock: self.wait_for_lock,
+        };
+        let mut bar = RoomsBar { bar: None, quiet };
+        let run = prepare_run::run(&options, &mut bar);
+        if let Some(bar) = bar.bar {
+            bar.finish_and_clear();
+        }
+        run
+    }
+}
+
+/// The progress of a run as an indicatif bar; a redone or failed room is
+/// printed above it as it happens.
+struct RoomsBar {
+    bar: Option<indicatif::ProgressBar>,
+    quiet: bool,
+}
+
+impl Progress for RoomsBar {
+    fn planned(&mut self, rooms: &[RoomSource]) {
+        self.bar = Some(progress::rooms_bar(rooms.len(), self.quiet));
     }
 
-    fn policy(&self) -> BadLinePolicy {
-        self.on_bad_line.into()
+    fn started(&mut self, source: &RoomSource) -> ControlFlow<()> {
+        if let Some(bar) = &self.bar {
+            bar.set_message(prepare_run::room_name(source));
+        }
+        ControlFlow::Continue(())
+    }
+
+    fn finished(&mut self, source: &RoomSource, result: std::result::Result<&RoomDone, &Error>) -> ControlFlow<()> {
+        let Some(bar) = &self.bar else { return ControlFlow::Continue(()) };
+        let name = prepare_run::room_name(source);
+        match result {
+            Ok(RoomDone { outcome: Outcome::Redone(why), .. }) => bar.suspend(|| eprintln!("{name}: redone ({why})")),
+            Ok(_) => {}
+            Err(error) => bar.suspend(|| eprintln!("{name}: failed: {error}")),
+        }
+        bar.inc(1);
+        ControlFlow::Continue(())
     }
 }
 
@@ -104,49 +140,16 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
     }
 }
 
-/// Runs `work` over every room with a progress bar; a room that fails is
-/// reported and the run goes on with the next one.
-fn for_each_room(
-    rooms: &[RoomSource],
-    quiet: bool,
-    mut work: impl FnMut(&RoomSource) -> Result<RoomDone>,
-) -> (Vec<RoomDone>, Vec<(String, Error)>) {
-    let bar = progress::rooms_bar(rooms.len(), quiet);
-    let mut done = Vec::with_capacity(rooms.len());
-    let mut failed = Vec::new();
-    for source in rooms {
-        bar.set_message(format!("{}/{}", source.area, source.name));
-        match work(source) {
-            Ok(room) => {
-                if let Outcome::Redone(why) = &room.outcome {
-                    bar.suspend(|| eprintln!("{}/{}: redone ({why})", room.area, room.name));
-                }
-                done.push(room);
-            }
-            Err(error) => {
-                bar.suspend(|| eprintln!("{}/{}: failed: {error}", source.area, source.name));
-                failed.push((format!("{}/{}", source.area, source.name), error));
-            }
-        }
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    (done, failed)
-}
-
 /// Report entries printed at the end of a run (all are in report.tsv).
 const SHOWN: usize = 5;
 
-/// The end of a run: report file, summary, failures and the exit code.
-fn finish(out: &Path, done: &[RoomDone], failed: &[(String, Error)], what: &str, seconds: f64) -> Result<ExitCode> {
-    let report_path = out.join(prepare::REPORT);
-    prepare::write_report(&report_path, done)?;
-    let Summary { rooms, written, skipped, redone, points, blocks, repaired_lines, skipped_lines } = prepare::summarize(done);
-    let blocks_text = if what == "split" { format!(", {blocks} blocks") } else { String::new() };
-    println!(
-        "{what}: {rooms} rooms ({written} written, {skipped} already done, {redone} redone), \
-         {points} points{blocks_text} in {seconds:.1} s"
-    );
+/// The end of a run (its report and manifest are written): summary,
+/// failures and the exit code.
+fn finish(out: &Path, run: &Run, job: &Job, seconds: f64) -> Result<ExitCode> {
+    let (done, failed) = (&run.done, &run.failed);
+    let report_path = out.join(REPORT);
+    let (repaired_lines, skipped_lines) = (run.summary.repaired_lines, run.summary.skipped_lines);
+    println!("{}: {} in {seconds:.1} s", job.name(), run.summary.line(matches!(job, Job::Split(_))));
     if repaired_lines + skipped_lines > 0 {
         println!("{repaired_lines} lines repaired, {skipped_lines} skipped; every one is listed in {}", report_path.display());
         for entry in done.iter().flat_map(|room| &room.report).take(SHOWN) {

@@ -8,10 +8,10 @@ use std::time::Instant;
 use clap::ValueEnum;
 use contextnet3d_core::s3dis::run_arguments::{self, Naming};
 use contextnet3d_core::blocks::{Features, Sampling};
-use contextnet3d_core::s3dis::{manifest, prepare};
+use contextnet3d_core::prepare::run::Job;
 use contextnet3d_core::Result;
 
-use super::{finish, for_each_room, RoomSelection};
+use super::{finish, RoomSelection};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum SamplingArg {
@@ -82,9 +82,7 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
         sampling,
         features,
     )?;
-    let (rooms, out) = args.rooms.start(&args.input, &args.out, Some(&options))?;
-    let policy = args.rooms.policy();
-    let (done, failed) = for_each_room(&rooms, quiet, |source| prepare::split_room(source, &out, &options, policy));
-    manifest::write_manifest(&out.dir().join(prepare::MANIFEST), &prepare::manifest(&done))?;
-    finish(out.dir(), &done, &failed, "split", start.elapsed().as_secs_f64())
+    let job = Job::Split(options);
+    let run = args.rooms.run(args.input.clone(), args.out.clone(), job, quiet)?;
+    finish(&args.out, &run, &job, start.elapsed().as_secs_f64())
 }

@@ -4,7 +4,8 @@
 //!   repair rule for the known faults of real copies);
 //! (the blocks themselves are cut by [`crate::blocks`], for any scene);
 //! - [`store`]: the binary files of prepared rooms and block shards;
-//! - [`prepare`]: bulk preparation of a whole tree, resumable;
+//! - [`prepare`]: each room's preparation, resumable (the loop over rooms is
+//!   [`crate::prepare`]'s);
 //! - [`inputs`]: what a prepared file was made from, to notice changed input;
 //! - [`output_lock`]: one run at a time in an output folder;
 //! - [`run_arguments`]: the checks both command lines make before any work.
@@ -18,8 +19,6 @@ pub mod prepare;
 pub mod run_arguments;
 pub mod room;
 pub mod store;
-#[cfg(feature = "parquet")]
-pub mod manifest;
 
 pub use room::{load_room, Action, BadLinePolicy, ReportEntry, Room, SourceFile};
 

@@ -6,9 +6,9 @@
 //! into a folder this run holds the lock of ([`LockedOutput`]); a rerun keeps
 //! each room whose output is whole (its header and every array's checksum),
 //! was made with the same parameters and from the same input files (names,
-//! sizes, modification times: [`inputs`]), and redoes every other one. The CLI
-//! and the Python API both drive these functions and only add their progress
-//! bars.
+//! sizes, modification times: [`inputs`]), and redoes every other one. The
+//! loop over rooms, the manifest, report and summary are
+//! [`crate::prepare`]'s, which both front ends drive.
 
 use std::path::{Path, PathBuf};
 
@@ -19,69 +19,15 @@ use super::{CLASSES, CLUTTER};
 use super::room::{load_room, Action, BadLinePolicy, ReportEntry, Room};
 use super::store::{self, ArrayOut, Header};
 use crate::error::{Error, Result};
+pub use crate::prepare::manifest::{manifest, Manifest};
+pub use crate::prepare::report::write_report;
+pub use crate::prepare::summary::{summarize, Summary};
+pub use crate::prepare::{Outcome, RoomDone, RoomSource, MANIFEST, REPORT};
 
 /// Extension of a cached room written by `collect`.
 pub const ROOM_EXT: &str = "room";
 /// Extension of a block shard written by `split`.
 pub const BLOCKS_EXT: &str = "blocks";
-pub const MANIFEST: &str = "manifest.parquet";
-pub const REPORT: &str = "report.tsv";
-
-/// A room to prepare: a raw folder (`Area_N/<room>/Annotations`) or a cached
-/// room file (`Area_N/<room>.room`).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct RoomSource {
-    pub area: String,
-    pub name: String,
-    pub path: PathBuf,
-    pub cached: bool,
-}
-
-/// What a run did with a room.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Outcome {
-    /// Made from scratch.
-    Written,
-    /// Already complete with the same parameters; left as it was.
-    Skipped,
-    /// Made again because the existing output was damaged or stale (why).
-    Redone(String),
-}
-
-/// The result of preparing one room.
-#[derive(Debug, Clone)]
-pub struct RoomDone {
-    pub area: String,
-    pub name: String,
-    pub outcome: Outcome,
-    /// The output file, relative to the output folder.
-    pub output: PathBuf,
-    pub points: u64,
-    /// Block origins and point counts (empty for `collect`).
-    pub origins: Vec<[f64; 2]>,
-    pub counts: Vec<i64>,
-    pub report: Vec<ReportEntry>,
-}
-
-impl RoomDone {
-    /// The record of one room; block origins and counts are added by `split`.
-    fn new(source: &RoomSource, outcome: Outcome, output: PathBuf, points: u64, report: Vec<ReportEntry>) -> Self {
-        RoomDone {
-            area: source.area.clone(),
-            name: source.name.clone(),
-            outcome,
-            output,
-            points,
-            origins: Vec::new(),
-            counts: Vec::new(),
-            report,
-        }
-    }
-
-    fn with_blocks(self, origins: Vec<[f64; 2]>, counts: Vec<i64>) -> Self {
-        RoomDone { origins, counts, ..self }
-    }
-}
 
 fn area_number(name: &str) -> Option<u32> {
     name.strip_prefix("Area_")?.parse().ok()
@@ -403,111 +349,6 @@ pub fn split_room(source: &RoomSource, out: &LockedOutput, options: &BlockOption
     let blocks = room.blocks(options)?;
     write_shard(&path, &room, &blocks, options, &source.path, &inputs)?;
     Ok(RoomDone::new(source, outcome, output, room.len() as u64, room.report).with_blocks(blocks.origins, blocks.counts))
-}
-
-/// The manifest: one row per block.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Manifest {
-    pub area: Vec<String>,
-    pub room: Vec<String>,
-    pub x0: Vec<f64>,
-    pub y0: Vec<f64>,
-    pub n_points: Vec<i64>,
-    /// The shard file, relative to the output folder.
-    pub shard: Vec<String>,
-    /// The block's row in its shard.
-    pub row: Vec<i64>,
-}
-
-impl Manifest {
-    pub fn len(&self) -> usize {
-        self.row.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.row.is_empty()
-    }
-}
-
-/// The manifest of a split, rooms in the order given.
-pub fn manifest(rooms: &[RoomDone]) -> Manifest {
-    let mut m = Manifest::default();
-    for room in rooms {
-        let shard = room.output.to_string_lossy().replace('\\', "/");
-        for (row, (origin, &count)) in room.origins.iter().zip(&room.counts).enumerate() {
-            m.area.push(room.area.clone());
-            m.room.push(room.name.clone());
-            m.x0.push(origin[0]);
-            m.y0.push(origin[1]);
-            m.n_points.push(count);
-            m.shard.push(shard.clone());
-            m.row.push(row as i64);
-        }
-    }
-    m
-}
-
-/// A TSV field, quoted the way CSV readers (polars, pandas) expect.
-fn tsv_field(text: &str) -> String {
-    if text.contains(['\t', '"', '\n', '\r']) {
-        format!("\"{}\"", text.replace('"', "\"\""))
-    } else {
-        text.to_string()
-    }
-}
-
-/// Writes `report.tsv` (atomically): one row per repaired or skipped line,
-/// columns area, room, file, line, action, text, detail.
-pub fn write_report(path: &Path, rooms: &[RoomDone]) -> Result<()> {
-    store::write_atomically(path, |out| {
-        writeln!(out, "area\troom\tfile\tline\taction\ttext\tdetail")?;
-        for room in rooms {
-            for e in &room.report {
-                writeln!(
-                    out,
-                    "{}\t{}\t{}\t{}\t{}\t{}\t{}",
-                    tsv_field(&room.area),
-                    tsv_field(&room.name),
-                    tsv_field(&e.file.to_string_lossy()),
-                    e.line,
-                    e.action.as_str(),
-                    tsv_field(&e.text),
-                    tsv_field(&e.detail)
-                )?;
-            }
-        }
-        Ok(())
-    })
-}
-
-
-/// Totals of a run, for the summary line.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct Summary {
-    pub rooms: usize,
-    pub written: usize,
-    pub skipped: usize,
-    pub redone: usize,
-    pub points: u64,
-    pub blocks: usize,
-    pub repaired_lines: usize,
-    pub skipped_lines: usize,
-}
-
-pub fn summarize(rooms: &[RoomDone]) -> Summary {
-    let mut s = Summary { rooms: rooms.len(), ..Summary::default() };
-    for room in rooms {
-        match room.outcome {
-            Outcome::Written => s.written += 1,
-            Outcome::Skipped => s.skipped += 1,
-            Outcome::Redone(_) => s.redone += 1,
-        }
-        s.points += room.points;
-        s.blocks += room.counts.len();
-        s.repaired_lines += room.report.iter().filter(|r| r.action == Action::Repaired).count();
-        s.skipped_lines += room.report.iter().filter(|r| r.action == Action::Skipped).count();
-    }
-    s
 }
 
 /// Point counts per class of a set of rooms (for `stats`).
