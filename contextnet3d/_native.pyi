@@ -1,6 +1,7 @@
 """Type stub for the Rust extension module (rust/py). Checked by mypy.stubtest
 in tests/test_native_stub.py so it cannot drift from the module."""
 
+import os
 from typing import Any, Literal, final
 
 import numpy as np
@@ -12,6 +13,7 @@ __all__ = [
     "check_block_arguments",
     "check_block_options",
     "check_disk",
+    "check_memory",
     "check_paths",
     "check_threads",
     "RandomBlockSampler",
@@ -29,6 +31,10 @@ __all__ = [
     "sample_surface",
     "set_num_threads",
     "verify_prepared",
+    "SceneReader",
+    "read_scene",
+    "write_las_with_labels",
+    "write_ply",
 ]
 
 class DataFormatError(ValueError):
@@ -178,11 +184,20 @@ def check_disk(
 ) -> None:
     """Refuses a run whose estimated output exceeds OUT's free disk."""
 
+def check_memory(
+    rooms: list[tuple[str, str, str, bool]],
+    *,
+    split: tuple[float, float, int, int] | None = None,
+    rooms_in_flight: int = 1,
+    flags: bool = False,
+) -> None:
+    """Refuses a run whose largest rooms in flight need more memory than is available."""
+
 def check_block_options(options: Any) -> None:
     """Checks a contextnet3d.blocks.BlockOptions as the kernels take it (ValueError naming the field)."""
 
 def prepare_run(
-    input: str,
+    inputs: list[str],
     out: str,
     options: Any = None,
     *,
@@ -190,9 +205,46 @@ def prepare_run(
     on_bad_line: str = "error",
     wait_for_lock: bool = False,
     progress: Any = None,
+    flags: bool = False,
 ) -> dict[str, Any]:
-    """The core's preparation loop: collect (options None) or split every room of input into out;
-    {"rooms": [...], "failures": [(room, exception)], "summary": str}."""
+    """The core's preparation loop: collect (options None) or split every room of inputs into out;
+    {"rooms": [...], "failures": [(room, exception)], "not_written": [exception], "summary": str}."""
 
 def read_room_file(path: str) -> dict[str, Any]:
     """Fields of a cached .room file (as load_room)."""
+
+# --- Scenes (rust/py/src/scenes.rs); typed wrappers in contextnet3d.scenes ---
+
+def read_scene(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Fields of a scene: name, offset, xyz, xy64, rgb (or None), labels (or None), source, format."""
+
+def write_ply(
+    path: str | os.PathLike[str],
+    xyz: npt.ArrayLike,
+    rgb: npt.ArrayLike | None = None,
+    labels: npt.ArrayLike | None = None,
+) -> None:
+    """Binary little-endian PLY: double x y z, uchar red green blue, uchar label; atomic."""
+
+def write_las_with_labels(
+    input: str | os.PathLike[str],
+    output: str | os.PathLike[str],
+    labels: npt.ArrayLike,
+    *,
+    chunk_points: int = ...,
+) -> None:
+    """Copies a LAS/LAZ file with only its classification set to labels; streaming, atomic."""
+
+@final
+class SceneReader:
+    """A scan's points a chunk at a time, in file order, float64."""
+
+    def __new__(cls, path: str | os.PathLike[str]) -> SceneReader: ...
+    def __len__(self) -> int: ...
+    @property
+    def format(self) -> str: ...
+    @property
+    def path(self) -> str: ...
+    def bounds(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]: ...
+    def read_chunk(self, max_points: int) -> dict[str, Any] | None: ...
+    def close(self) -> None: ...

@@ -13,7 +13,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from contextnet3d.cli import prepare_modelnet40, prepare_s3dis, prepare_shapenet_part, train
+import contextnet3d
+from contextnet3d.cli import demo, prepare_modelnet40, prepare_s3dis, prepare_scenes, prepare_shapenet_part, train
+from contextnet3d.cli import export, predict
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -22,13 +24,18 @@ def build_parser() -> argparse.ArgumentParser:
         description="Prepare point-cloud datasets for 3DContextNet, train it and score it.",
         epilog=__doc__.split("\n\n")[1],
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {contextnet3d.__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     prepare = commands.add_parser("prepare", help="prepare a dataset for training")
     datasets = prepare.add_subparsers(dest="dataset", required=True, metavar="DATASET")
     prepare_s3dis.register(datasets)
+    prepare_scenes.register(datasets)
     prepare_modelnet40.register(datasets)
     prepare_shapenet_part.register(datasets)
     train.register(commands)
+    predict.register(commands)
+    export.register(commands)
+    demo.register(commands)
     return parser
 
 

@@ -14,10 +14,10 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 import polars as pl
-from tqdm.auto import tqdm
 
 from contextnet3d import DataFormatError, _native
 from contextnet3d.blocks import BlockOptions, block_options
+from contextnet3d.progress import progress_bar
 from contextnet3d.s3dis.blocks import Blocks
 from contextnet3d.s3dis.room import ReportEntry, Room
 from contextnet3d.s3dis.store import read_container
@@ -83,6 +83,30 @@ class Preparation:
         return text
 
 
+class OutputNotWrittenError(OSError):
+    """The report or manifest of a run could not be written (a read-only or
+    full output folder). The message lists the rooms that failed, so that
+    they are not hidden behind it; the files already in the folder are as
+    they were (every one is written atomically).
+
+    Attributes:
+        preparation: what the run did (rooms prepared, failures).
+        errors: the errors of the files that could not be written.
+    """
+
+    def __init__(self, preparation: Preparation, errors: list[OSError]) -> None:
+        lines = [f"could not write {len(errors)} of the run's files in {preparation.out}:"]
+        lines += [f"  {error}" for error in errors]
+        lines.append(f"{len(preparation.rooms)} rooms are done (their files are kept)")
+        if preparation.failures:
+            lines.append(f"{len(preparation.failures)} rooms failed:")
+            lines += [f"  {room}: {error}" for room, error in preparation.failures]
+        lines.append("make the folder writable (or free space) and rerun the same command; finished rooms are kept")
+        super().__init__("\n".join(lines))
+        self.preparation = preparation
+        self.errors = errors
+
+
 class _RoomsBar:
     """The core loop's progress events on a tqdm bar (created once the rooms
     are known); a redone room is printed above it."""
@@ -90,11 +114,11 @@ class _RoomsBar:
     def __init__(self, desc: str, enabled: bool) -> None:
         self.desc = desc
         self.enabled = enabled
-        self.bar: tqdm[Any] | None = None
+        self.bar: Any = None
 
     def __call__(self, event: str, room: str, total: int, note: str) -> None:
         if event == "planned":
-            self.bar = tqdm(total=total, unit="room", desc=self.desc, disable=not self.enabled)
+            self.bar = progress_bar(total=total, unit="room", desc=self.desc, enabled=self.enabled)
         elif self.bar is not None and event == "started":
             self.bar.set_postfix_str(room)
         elif self.bar is not None and event == "finished":
@@ -107,36 +131,47 @@ class _RoomsBar:
             self.bar.close()
 
 
-def _run(
-    raw: str | os.PathLike[str],
+def run_preparation(
+    inputs: Sequence[str | os.PathLike[str]],
     out: str | os.PathLike[str],
     options: BlockOptions | None,
     areas: Sequence[int] | None,
     on_bad_line: Literal["error", "skip"],
     progress: bool,
     wait_for_lock: bool,
+    *,
+    flags: bool = False,
 ) -> Preparation:
     """The core's preparation loop (the same as ``contextnet3d-blocks``'s):
     RAW and OUT checked, the rooms found, the estimated output checked
-    against the free disk, OUT locked for the whole run (another run into
-    it, from Python or the CLI, fails naming this one) while every room,
-    the report and (for a split, ``options`` given) the manifest are written."""
+    against the free disk and the largest room against the available
+    memory, OUT locked for the whole run (another run into it, from Python
+    or the CLI, fails naming this one) while every room, the report and (for
+    a split, ``options`` given) the manifest are written. A manifest or
+    report that could not be written is an :class:`OutputNotWrittenError`
+    listing the rooms that failed.
+
+    ``inputs`` are S3DIS trees or scene files, folders of them and globs
+    (docs/preparation.md); a refused argument is named by its keyword, or by
+    its command-line flag with ``flags``."""
     kind = "collect" if options is None else "split"
     bar = _RoomsBar(kind, progress)
     try:
         done = _native.prepare_run(
-            os.fspath(raw), os.fspath(out), options,
-            areas=list(areas or []), on_bad_line=on_bad_line, wait_for_lock=wait_for_lock, progress=bar,
+            [os.fspath(i) for i in inputs], os.fspath(out), options, areas=list(areas or []),
+            on_bad_line=on_bad_line, wait_for_lock=wait_for_lock, progress=bar, flags=flags,
         )  # fmt: skip
     finally:
         bar.close()
     result = Preparation(out=Path(out), rooms=done["rooms"], failures=done["failures"], kind=kind, totals=done["summary"])
+    if done["not_written"]:
+        raise OutputNotWrittenError(result, done["not_written"])
     if options is not None:
         result.manifest = load_manifest(out)
     return result
 
 
-def _raise_failures(result: Preparation) -> None:
+def raise_failures(result: Preparation) -> None:
     if not result.failures:
         return
     listing = "; ".join(f"{room}: {error}" for room, error in result.failures)
@@ -177,7 +212,10 @@ def prepare(
     ``contextnet3d-blocks`` CLI takes the same lock). Another run there makes
     this one fail at once naming it, or wait with ``wait_for_lock=True``.
     Arguments, RAW and OUT are checked before any work, and a run whose
-    estimated output exceeds the free disk is refused.
+    estimated output exceeds the free disk, or whose largest room would
+    need more memory than is available, is refused. A report or manifest
+    that cannot be written is an :class:`OutputNotWrittenError` listing the
+    rooms that failed.
 
     A room that fails does not stop the others; with ``raise_on_failure`` the
     failures are raised together at the end (after the manifest of the rooms
@@ -197,9 +235,9 @@ def prepare(
     options = block_options(options, changes)
     # A run also takes the command line's ranges (no kilometre blocks, no 16-fold overlap).
     _native.check_block_arguments(**dataclasses.asdict(options))
-    result = _run(raw, out, options, areas, on_bad_line, progress, wait_for_lock)
+    result = run_preparation([raw], out, options, areas, on_bad_line, progress, wait_for_lock)
     if raise_on_failure:
-        _raise_failures(result)
+        raise_failures(result)
     return result
 
 
@@ -216,9 +254,9 @@ def collect(
     """Parses every raw room once into ``out/Area_N/<room>.room``, binary and
     memory-mappable (:func:`read_room_file`); :func:`prepare` accepts ``out``
     as its input. Resumable like :func:`prepare`."""
-    result = _run(raw, out, None, areas, on_bad_line, progress, wait_for_lock)
+    result = run_preparation([raw], out, None, areas, on_bad_line, progress, wait_for_lock)
     if raise_on_failure:
-        _raise_failures(result)
+        raise_failures(result)
     return result
 
 

@@ -34,6 +34,7 @@ from torch.nn.modules.batchnorm import _BatchNorm
 from torch.nn.parallel import DistributedDataParallel
 
 from contextnet3d.io import write_atomically
+from contextnet3d.progress import progress_bar
 from contextnet3d.layers.global_batch_norm import use_global_batch_norm
 from contextnet3d.train.checkpoints import load_checkpoint, restore_rng_states, rng_states, save_checkpoint
 from contextnet3d.train.config import TrainConfig, save_config
@@ -53,10 +54,26 @@ class RunFolderError(ValueError):
     nothing to resume)."""
 
 
-def learning_rate_factor(step: int, config: TrainConfig) -> float:
-    """PointNet's staircase decay, counted in samples: lr x decay^floor(samples /
-    decay_samples), floored at lr_min."""
+def learning_rate_factor(step: int, config: TrainConfig, total_steps: int = 0) -> float:
+    """The learning rate's factor at ``step``. ``optim.schedule=step``: PointNet's
+    staircase decay, counted in samples: lr x decay^floor(samples / decay_samples),
+    floored at lr_min. ``cosine``: linear warm-up to 1 over ``warmup_steps``, then
+    lr_min/lr + (1 - lr_min/lr) x (1 + cos(pi x progress)) / 2, progress going from
+    0 after the warm-up to 1 at ``total_steps`` (and staying there).
+
+    Args:
+        step: optimiser steps taken.
+        config: the run's config.
+        total_steps: the run's length in steps (``cosine`` only).
+    """
     o = config.optim
+    floor = o.lr_min / o.lr
+    if o.schedule == "cosine":
+        if step < o.warmup_steps:
+            return (step + 1) / o.warmup_steps
+        span = max(1, total_steps - o.warmup_steps)
+        progress = min(1.0, (step - o.warmup_steps) / span)
+        return floor + (1.0 - floor) * 0.5 * (1.0 + math.cos(math.pi * progress))
     samples = step * o.batch_size
     return max(o.lr_min / o.lr, o.lr_decay ** (samples // o.lr_decay_samples))
 
@@ -155,8 +172,11 @@ class Trainer:
             else model
         )
         self.optimizer = _optimizer(model, config)
+        # The run's length, for schedules that span it (cosine).
+        steps_per_epoch = len(self.train_data) // self.world.size // self.local_batch
+        self.total_steps = r.max_steps or config.optim.epochs * steps_per_epoch
         self.scheduler = torch.optim.lr_scheduler.LambdaLR(
-            self.optimizer, lambda step: learning_rate_factor(step, config)
+            self.optimizer, lambda step: learning_rate_factor(step, config, self.total_steps)
         )
         self.scaler = torch.amp.GradScaler(self.device.type, enabled=self.precision == "fp16")
         self.loss_weight = self._loss_weight(train_base)
@@ -312,7 +332,6 @@ class Trainer:
     def fit(self) -> dict[str, Any]:
         """Trains to the end (or the budget) and returns the final validation summary."""
         from torch.utils.tensorboard import SummaryWriter
-        from tqdm.auto import tqdm
 
         c, p, world = self.config, self.position, self.world
         writer = SummaryWriter(self.run_dir / "tensorboard", purge_step=p.step or None) if world.is_main else None
@@ -332,9 +351,10 @@ class Trainer:
                 losses: list[torch.Tensor] = []
                 pending_from = p.step
                 self.net.train()
-                bar = tqdm(
+                # No summary line off a terminal: fit() logs its own line per epoch.
+                bar = progress_bar(
                     loader, desc=f"epoch {p.epoch + 1}/{c.optim.epochs}", unit="step",
-                    disable=not (self.progress and world.is_main), leave=False,
+                    enabled=self.progress and world.is_main, summary=False, leave=False,
                     initial=p.step_in_epoch, total=p.step_in_epoch + len(loader),
                 )  # fmt: skip
                 started = time.perf_counter()

@@ -244,7 +244,7 @@ def test_both_commands_refuse_a_bad_number_up_front_in_the_same_words(arguments:
 
 def test_both_commands_refuse_a_file_or_a_room_as_raw_and_a_file_as_out(tmp_path: Path) -> None:
     raw = synthetic_tree(tmp_path / "raw", rooms=1, points=200)
-    a_file = tmp_path / "notes.txt"
+    a_file = tmp_path / "notes.md"  # a .txt file is a scene contextnet3d-blocks split reads
     a_file.write_text("x")
     room = raw / "Area_1" / "office_1"
     cases = [

@@ -14,5 +14,6 @@ pub mod prepare;
 pub mod random;
 pub mod s3dis;
 pub mod sampling;
+pub mod scenes;
 
 pub use error::{Error, Result};

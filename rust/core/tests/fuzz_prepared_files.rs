@@ -14,7 +14,7 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use contextnet3d_core::s3dis::prepare::{self, RoomSource};
+use contextnet3d_core::s3dis::prepare::{self, RoomSource, SourceKind};
 use contextnet3d_core::s3dis::store;
 use contextnet3d_core::blocks::{grid_blocks, BlockOptions, Features, Sampling};
 use contextnet3d_core::s3dis::Room;
@@ -206,7 +206,7 @@ fn a_damaged_file_on_disk_fails_its_room_alone_with_its_path() {
     let mut bytes = samples().room.clone();
     bytes[72..80].fill(0xFF);
     std::fs::write(&bad, &bytes).unwrap();
-    let source = |path: &Path| RoomSource { area: "Area_1".into(), name: "x".into(), path: path.to_path_buf(), cached: true };
+    let source = |path: &Path| RoomSource { area: "Area_1".into(), name: "x".into(), path: path.to_path_buf(), kind: SourceKind::CachedRoom };
     let error = prepare::load_source(&source(&bad), Default::default()).unwrap_err().to_string();
     assert!(error.contains("bad.room") && error.contains("delete it and make it again"), "{error}");
     assert_eq!(prepare::load_source(&source(&good), Default::default()).unwrap().len(), 600);

@@ -13,6 +13,7 @@ mod options;
 mod prepare;
 mod s3dis;
 mod sampling;
+mod scenes;
 mod store;
 mod threads;
 
@@ -29,6 +30,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     prepare::register(m)?;
     s3dis::register(m)?;
     sampling::register(m)?;
+    scenes::register(m)?;
     store::register(m)?;
     threads::register(m)?;
     Ok(())

@@ -53,10 +53,11 @@ impl<'py> FromPyObject<'py> for PyBlockOptions {
 
 guarded! {
 /// Checks a `BlockOptions` as the kernels will take it (`BlockOptions`
-/// calls this when made, so a bad value fails where it was written).
+/// calls this when made, so a bad value fails where it was written): the
+/// conversion is the check.
 #[pyfunction]
 fn check_block_options(options: PyBlockOptions) -> PyResult<()> {
-    drop(options);
+    let PyBlockOptions(_) = options;
     Ok(())
 }
 }

@@ -8,6 +8,7 @@ use std::path::PathBuf;
 
 use contextnet3d_core::prepare::run::{self, Job, Progress, RunOptions};
 use contextnet3d_core::prepare::{Outcome, RoomDone, RoomSource};
+use contextnet3d_core::s3dis::run_arguments::Naming;
 use contextnet3d_core::s3dis::BadLinePolicy;
 use contextnet3d_core::Error;
 use pyo3::prelude::*;
@@ -69,31 +70,35 @@ impl Progress for PythonProgress {
 }
 
 guarded! {
-/// Runs `collect` (`options` None) or `split` over every room of `input`
+/// Runs `collect` (`options` None) or `split` over every room of `inputs`
 /// into `out`: the core's loop, which checks the paths and the free disk,
 /// locks `out`, keeps or redoes each room, and writes `report.tsv` and (for
 /// a split) `manifest.parquet`. Returns `{"rooms": [room dicts], "failures":
-/// [("Area_N/room", exception)], "summary": "N rooms (...), P points[, B
-/// blocks]"}`.
+/// [("Area_N/room", exception)], "not_written": [exception per manifest or
+/// report that could not be written], "summary": "N rooms (...), P
+/// points[, B blocks]"}`. A refused argument is named by its keyword
+/// (`num_point`), or by its flag (`--num-point`) with `flags`.
 #[pyfunction]
-#[pyo3(signature = (input, out, options = None, *, areas = Vec::new(), on_bad_line = "error", wait_for_lock = false, progress = None))]
+#[pyo3(signature = (inputs, out, options = None, *, areas = Vec::new(), on_bad_line = "error", wait_for_lock = false, progress = None, flags = false))]
 #[allow(clippy::too_many_arguments)]
 fn prepare_run<'py>(
     py: Python<'py>,
-    input: PathBuf,
+    inputs: Vec<PathBuf>,
     out: PathBuf,
     options: Option<PyBlockOptions>,
     areas: Vec<u32>,
     on_bad_line: &str,
     wait_for_lock: bool,
     progress: Option<Py<PyAny>>,
+    flags: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let policy: BadLinePolicy = on_bad_line.parse().into_py_result()?;
     let job = match options {
         Some(PyBlockOptions(options)) => Job::Split(options),
         None => Job::Collect,
     };
-    let options = RunOptions { input, out, job, areas, policy, wait_for_lock };
+    let naming = if flags { Naming::Flags } else { Naming::Keywords };
+    let options = RunOptions { inputs, out, job, areas, policy, wait_for_lock, naming };
     let mut progress = PythonProgress { callback: progress, raised: None };
     let result = py.detach(|| run::run(&options, &mut progress));
     if let Some(error) = progress.raised {
@@ -106,6 +111,8 @@ fn prepare_run<'py>(
     let failures: Vec<(String, Py<PyAny>)> =
         done.failed.into_iter().map(|(room, error)| (room, to_py_err(error).into_value(py).into_any())).collect();
     dict.set_item("failures", failures)?;
+    let not_written: Vec<Py<PyAny>> = done.not_written.into_iter().map(|error| to_py_err(error).into_value(py).into_any()).collect();
+    dict.set_item("not_written", not_written)?;
     dict.set_item("summary", done.summary.line(matches!(options.job, Job::Split(_))))?;
     Ok(dict)
 }

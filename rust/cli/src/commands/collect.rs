@@ -23,6 +23,6 @@ pub struct Args {
 
 pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
     let start = Instant::now();
-    let run = args.rooms.run(args.raw.clone(), args.out.clone(), Job::Collect, quiet)?;
+    let run = args.rooms.run(vec![args.raw.clone()], args.out.clone(), Job::Collect, quiet)?;
     finish(&args.out, &run, &Job::Collect, start.elapsed().as_secs_f64())
 }

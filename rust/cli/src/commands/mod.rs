@@ -68,16 +68,18 @@ struct RoomSelection {
 impl RoomSelection {
     /// The core's run over the rooms of `input` into `out`, with a progress
     /// bar: it checks RAW and OUT, finds the rooms, checks the estimated
-    /// output against the free disk and locks OUT before the first room, so
-    /// that nothing is made when anything is wrong.
-    fn run(&self, input: PathBuf, out: PathBuf, job: Job, quiet: bool) -> Result<Run> {
+    /// output against the free disk and the largest room against the
+    /// available memory, and locks OUT before the first room, so that
+    /// nothing is made when anything is wrong.
+    fn run(&self, inputs: Vec<PathBuf>, out: PathBuf, job: Job, quiet: bool) -> Result<Run> {
         let options = RunOptions {
-            input,
+            inputs,
             out,
             job,
             areas: self.areas.clone(),
             policy: self.on_bad_line.into(),
             wait_for_lock: self.wait_for_lock,
+            naming: Naming::Flags,
         };
         let mut bar = RoomsBar { bar: None, quiet };
         let run = prepare_run::run(&options, &mut bar);
@@ -130,8 +132,9 @@ impl From<OnBadLine> for BadLinePolicy {
 }
 
 pub fn run(cli: Cli) -> Result<ExitCode> {
-    if let Some(threads) = cli.threads {
-        parallel::set_num_threads(run_arguments::threads(Naming::Flags, threads)?)?;
+    match cli.threads {
+        Some(threads) => parallel::set_num_threads(run_arguments::threads(Naming::Flags, threads)?)?,
+        None => run_arguments::threads_from_environment()?,
     }
     match cli.command {
         Command::Collect(args) => collect::run(args, cli.quiet),
@@ -143,9 +146,28 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
 /// Report entries printed at the end of a run (all are in report.tsv).
 const SHOWN: usize = 5;
 
-/// The end of a run (its report and manifest are written): summary,
-/// failures and the exit code.
+/// The end of a run (the core has written its manifest and report, or
+/// said why not): summary, failures and the exit code. A report or manifest
+/// that could not be written (a read-only or full OUT) is an error printed
+/// after the summary and the rooms that failed, so that those are never
+/// hidden behind it; the files already under their final names stay as they
+/// were (written atomically).
 fn finish(out: &Path, run: &Run, job: &Job, seconds: f64) -> Result<ExitCode> {
+    let code = report_and_failures(out, run, job, seconds);
+    if run.not_written.is_empty() {
+        return Ok(code);
+    }
+    for error in &run.not_written {
+        eprintln!("error: {error}");
+    }
+    eprintln!("the rooms listed above are done in {} but it lacks the files named here; make the folder writable and rerun the same command (finished rooms are kept)", out.display());
+    let worst = run.not_written.iter().chain(run.failed.iter().map(|(_, e)| e)).map(exit::code).max().unwrap_or(exit::IO);
+    Ok(ExitCode::from(worst))
+}
+
+/// Prints the summary, the report's first entries and the failed rooms;
+/// the exit code they make.
+fn report_and_failures(out: &Path, run: &Run, job: &Job, seconds: f64) -> ExitCode {
     let (done, failed) = (&run.done, &run.failed);
     let report_path = out.join(REPORT);
     let (repaired_lines, skipped_lines) = (run.summary.repaired_lines, run.summary.skipped_lines);
@@ -154,24 +176,26 @@ fn finish(out: &Path, run: &Run, job: &Job, seconds: f64) -> Result<ExitCode> {
         println!("{repaired_lines} lines repaired, {skipped_lines} skipped; every one is listed in {}", report_path.display());
         for entry in done.iter().flat_map(|room| &room.report).take(SHOWN) {
             let verb = if entry.action == Action::Repaired { "repaired" } else { "skipped" };
-            println!("  {}:{}: {verb}: {} ({})", entry.file.display(), entry.line, entry.text, entry.detail);
+            // Line 0 is an entry about a whole file (one passed over): no line to name.
+            let at = if entry.line > 0 { format!(":{}", entry.line) } else { String::new() };
+            println!("  {}{at}: {verb}: {} ({})", entry.file.display(), entry.text, entry.detail);
         }
         if repaired_lines + skipped_lines > SHOWN {
             println!("  ... and {} more", repaired_lines + skipped_lines - SHOWN);
         }
     }
     if failed.is_empty() {
-        return Ok(ExitCode::SUCCESS);
+        return ExitCode::SUCCESS;
     }
     eprintln!("{} rooms failed:", failed.len());
     for (room, error) in failed {
         eprintln!("  {room}: {error}");
     }
     let code = failed.iter().map(|(_, e)| exit::code(e)).max().unwrap_or(exit::DATA);
-    // The hint is for bad lines only, not for a damaged prepared file (line 0).
-    let bad_lines = failed.iter().any(|(_, e)| matches!(e, Error::Format { line, .. } if *line > 0));
+    // The hint is for bad lines only, not for a damaged prepared file (no line).
+    let bad_lines = failed.iter().any(|(_, e)| matches!(e, Error::Format { line: Some(_), .. }));
     if code == exit::DATA && bad_lines {
         eprintln!("rerun with --on-bad-line skip to drop lines that cannot be repaired (finished rooms are kept)");
     }
-    Ok(ExitCode::from(code))
+    ExitCode::from(code)
 }

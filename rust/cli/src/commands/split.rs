@@ -32,8 +32,11 @@ enum FeaturesArg {
 /// Cut rooms into training blocks and write a Parquet manifest.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The raw dataset (folder of Area_N), one Area_N folder, or an output of collect.
-    input: PathBuf,
+    /// The raw dataset (folder of Area_N), one Area_N folder, an output of
+    /// collect, scene files (PLY, LAS/LAZ, PCD, npy, txt), folders of them or
+    /// globs; a scene file is prepared as <its folder>/<its stem>.
+    #[arg(required = true, num_args = 1..)]
+    inputs: Vec<PathBuf>,
     /// Output folder (created; rooms already done with the same parameters are kept).
     out: PathBuf,
     // Numbers are taken wide and signed (and `-0.5` as a value, not a flag),
@@ -83,6 +86,6 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
         features,
     )?;
     let job = Job::Split(options);
-    let run = args.rooms.run(args.input.clone(), args.out.clone(), job, quiet)?;
+    let run = args.rooms.run(args.inputs.clone(), args.out.clone(), job, quiet)?;
     finish(&args.out, &run, &job, start.elapsed().as_secs_f64())
 }

@@ -4,11 +4,12 @@
 //! manifest, `report.tsv` and the summary. The front ends parse arguments
 //! and show progress ([`run::Progress`]); nothing else.
 //!
-//! - [`inputs`]: what to prepare (the rooms under the inputs given);
-//! - [`run`]: the loop (checks, lock, each room's work, failures kept per room);
-//! - [`manifest`]: one row per block, `manifest.parquet`;
-//! - [`report`]: `report.tsv`;
-//! - [`summary`]: the totals and the summary line.
+//! - [`inputs`] finds what to prepare: the rooms under the inputs given
+//!   (S3DIS trees, scene files, folders of them, globs);
+//! - [`run`] is the loop (checks, lock, each room's work, failures kept per room);
+//! - [`manifest`] writes one row per block to `manifest.parquet`;
+//! - [`report`] writes `report.tsv`;
+//! - [`summary`] makes the totals and the summary line.
 //!
 //! Each room's own work (reading, resume decision, blocks, files) is
 //! [`crate::s3dis::prepare`]'s.
@@ -27,14 +28,32 @@ pub mod summary;
 pub const MANIFEST: &str = "manifest.parquet";
 pub const REPORT: &str = "report.tsv";
 
-/// A room to prepare: a raw folder (`Area_N/<room>/Annotations`) or a cached
-/// room file (`Area_N/<room>.room`).
+/// What a room to prepare is read from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SourceKind {
+    /// An S3DIS room folder (`Area_N/<room>/Annotations/*.txt`).
+    RawRoom,
+    /// A room cached by `collect` (`Area_N/<room>.room`).
+    CachedRoom,
+    /// A scene file the core's readers take (PLY, LAS/LAZ, PCD, npy, text).
+    SceneFile,
+}
+
+/// A room to prepare: an S3DIS room (raw folder or cached file) or a scene
+/// file, under the area and name its output takes (`OUT/<area>/<name>.*`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RoomSource {
     pub area: String,
     pub name: String,
     pub path: PathBuf,
-    pub cached: bool,
+    pub kind: SourceKind,
+}
+
+impl RoomSource {
+    /// Whether this is a room cached by `collect`.
+    pub fn is_cached(&self) -> bool {
+        self.kind == SourceKind::CachedRoom
+    }
 }
 
 /// What a run did with a room.

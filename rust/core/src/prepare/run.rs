@@ -1,10 +1,12 @@
 //! The loop of a run, for both front ends: RAW and OUT checked, the rooms
-//! found, the estimated output checked against the free disk, OUT locked
-//! for the whole run, then every room in turn (each parallel inside, on the
-//! pool of [`crate::parallel`], so memory is bounded by the largest room).
-//! A room that fails is kept with its error and the run goes on; at the end
-//! `report.tsv` and, for a split, `manifest.parquet` are written. Each room
-//! is kept or redone by the resume rules of [`crate::s3dis::prepare`].
+//! found, the estimated output checked against the free disk and the
+//! largest room against the available memory, OUT locked for the whole run,
+//! then every room in turn (each parallel inside, on the pool of
+//! [`crate::parallel`], so memory is bounded by the largest room). A room
+//! that fails is kept with its error and the run goes on; at the end
+//! `manifest.parquet` (for a split) and `report.tsv` are written, each tried
+//! even when the other fails. Each room is kept or redone by the resume
+//! rules of [`crate::s3dis::prepare`].
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -15,7 +17,8 @@ use crate::blocks::BlockOptions;
 use crate::error::{Error, Result};
 use crate::s3dis::output_lock::LockedOutput;
 use crate::s3dis::prepare::{collect_room, split_room};
-use crate::s3dis::{run_arguments, BadLinePolicy};
+use crate::s3dis::run_arguments::{self, Naming};
+use crate::s3dis::BadLinePolicy;
 
 /// What every room becomes.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,8 +50,9 @@ impl Job {
 /// What a run prepares, where, and how.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
-    /// The S3DIS dataset folder, one `Area_N` folder, or an output of collect.
-    pub input: PathBuf,
+    /// S3DIS trees (the dataset folder, one `Area_N` folder, an output of
+    /// collect), scene files, folders of them or globs ([`inputs`]).
+    pub inputs: Vec<PathBuf>,
     pub out: PathBuf,
     pub job: Job,
     /// Only these area numbers (all when empty).
@@ -57,6 +61,9 @@ pub struct RunOptions {
     pub policy: BadLinePolicy,
     /// When another run holds OUT, wait for it instead of failing at once.
     pub wait_for_lock: bool,
+    /// How a refused argument is named: the command line's flags or
+    /// Python's keywords.
+    pub naming: Naming,
 }
 
 /// What a front end shows of a run. `started` and `finished` may stop the
@@ -94,6 +101,10 @@ pub struct Run {
     /// Stopped by the front end before the last room; nothing was written
     /// after the room it stopped at (no report, no manifest).
     pub interrupted: bool,
+    /// The manifest or report that could not be written (a read-only or
+    /// full OUT), with why. The rooms are done all the same; the files
+    /// already under these names are as they were (written atomically).
+    pub not_written: Vec<Error>,
     pub summary: Summary,
 }
 
@@ -104,16 +115,20 @@ pub fn room_name(source: &RoomSource) -> String {
 
 /// Runs `options.job` over every room of `options.input`.
 ///
-/// Errors before the first room (bad paths, no rooms, too little disk, OUT
-/// locked by another run) and errors writing the report or manifest are
-/// this function's error; a room's error is kept in [`Run::failed`].
+/// Errors before the first room (bad paths, no rooms, too little disk or
+/// memory, OUT locked by another run) are this function's error, and
+/// nothing is made then; a room's error is kept in [`Run::failed`], and an
+/// error writing the manifest or report in [`Run::not_written`], so that a
+/// front end can show it after the rooms that failed.
 pub fn run(options: &RunOptions, progress: &mut dyn Progress) -> Result<Run> {
-    run_arguments::check_paths(&options.input, &options.out)?;
-    let rooms = inputs::find_sources(&options.input, &options.areas)?;
+    inputs::check_paths(&options.inputs, &options.out)?;
+    let rooms = inputs::find_sources(&options.inputs, &options.areas)?;
     run_arguments::check_disk(&rooms, &options.out, options.job.block_options())?;
+    // The loop below holds one room at a time (parallel inside it).
+    run_arguments::check_memory(options.naming, &rooms, options.job.block_options(), 1)?;
     let lock = LockedOutput::acquire(&options.out, options.wait_for_lock, &mut |holder| progress.waiting(&options.out, holder))?;
     progress.planned(&rooms);
-    let mut run = Run { done: Vec::with_capacity(rooms.len()), failed: Vec::new(), interrupted: false, summary: Summary::default() };
+    let mut run = Run { done: Vec::with_capacity(rooms.len()), failed: Vec::new(), interrupted: false, not_written: Vec::new(), summary: Summary::default() };
     for source in &rooms {
         if progress.started(source).is_break() {
             run.interrupted = true;
@@ -133,13 +148,13 @@ pub fn run(options: &RunOptions, progress: &mut dyn Progress) -> Result<Run> {
             break;
         }
     }
+    run.summary = summarize(&run.done);
     if run.interrupted {
         return Ok(run);
     }
     if let Job::Split(_) = options.job {
-        manifest::write_manifest(&lock.dir().join(MANIFEST), &manifest::manifest(&run.done))?;
+        run.not_written.extend(manifest::write_manifest(&lock.dir().join(MANIFEST), &manifest::manifest(&run.done)).err());
     }
-    report::write_report(&lock.dir().join(REPORT), &run.done)?;
-    run.summary = summarize(&run.done);
+    run.not_written.extend(report::write_report(&lock.dir().join(REPORT), &run.done).err());
     Ok(run)
 }

@@ -12,7 +12,7 @@
 use std::path::Path;
 use std::time::UNIX_EPOCH;
 
-use super::prepare::RoomSource;
+use super::prepare::{RoomSource, SourceKind};
 use crate::error::{Error, Result};
 
 /// The metadata key of a fingerprint line (it repeats, one per file).
@@ -35,7 +35,7 @@ fn line(name: &str, path: &Path) -> String {
 
 /// The fingerprint of a room's input, in name order.
 pub fn fingerprint(source: &RoomSource) -> Result<Vec<String>> {
-    if source.cached {
+    if source.kind != SourceKind::RawRoom {
         let name = source.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         return Ok(vec![line(&name, &source.path)]);
     }

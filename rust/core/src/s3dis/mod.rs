@@ -14,7 +14,7 @@
 mod fuzz;
 pub mod inputs;
 pub mod output_lock;
-mod parse;
+pub(crate) mod parse;
 pub mod prepare;
 pub mod run_arguments;
 pub mod room;

@@ -22,7 +22,7 @@ use crate::error::{Error, Result};
 pub use crate::prepare::manifest::{manifest, Manifest};
 pub use crate::prepare::report::write_report;
 pub use crate::prepare::summary::{summarize, Summary};
-pub use crate::prepare::{Outcome, RoomDone, RoomSource, MANIFEST, REPORT};
+pub use crate::prepare::{Outcome, RoomDone, RoomSource, SourceKind, MANIFEST, REPORT};
 
 /// Extension of a cached room written by `collect`.
 pub const ROOM_EXT: &str = "room";
@@ -71,10 +71,10 @@ pub fn find_rooms(input: &Path, areas: &[u32]) -> Result<Vec<RoomSource>> {
         for child in sorted_children(&area_dir)? {
             let file_name = child.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             if child.is_dir() && child.join("Annotations").is_dir() {
-                rooms.push(RoomSource { area: area.clone(), name: file_name, path: child, cached: false });
+                rooms.push(RoomSource { area: area.clone(), name: file_name, path: child, kind: SourceKind::RawRoom });
             } else if child.is_file() && child.extension().is_some_and(|e| e == ROOM_EXT) {
                 let name = file_name.trim_end_matches(".room").to_string();
-                rooms.push(RoomSource { area: area.clone(), name, path: child, cached: true });
+                rooms.push(RoomSource { area: area.clone(), name, path: child, kind: SourceKind::CachedRoom });
             }
         }
     }
@@ -219,13 +219,39 @@ pub fn read_room_file(path: &Path) -> Result<Room> {
     })
 }
 
-/// The room of a source: parsed from the raw folder or read from its cache.
+/// The room of a source: parsed from the raw folder, read from its cache,
+/// or read from a scene file by the core's scene readers.
 pub fn load_source(source: &RoomSource, policy: BadLinePolicy) -> Result<Room> {
-    let mut room = if source.cached { read_room_file(&source.path)? } else { load_room(&source.path, policy)? };
+    let mut room = match source.kind {
+        SourceKind::CachedRoom => read_room_file(&source.path)?,
+        SourceKind::RawRoom => load_room(&source.path, policy)?,
+        SourceKind::SceneFile => scene_room(crate::scenes::read_scene(&source.path)?),
+    };
     room.area.clone_from(&source.area);
     room.name.clone_from(&source.name);
     Ok(room)
 }
+
+/// A scene as a room: shifted the same way (float64 minimum corner, kept as
+/// the offset). A scene without colour gets black points, one without
+/// labels [`NO_LABEL`] for every point.
+fn scene_room(scene: crate::scenes::Scene) -> Room {
+    let n = scene.len();
+    Room {
+        area: String::new(),
+        name: scene.name,
+        xyz: scene.xyz,
+        offset: scene.offset,
+        rgb: scene.rgb.unwrap_or_else(|| vec![[0; 3]; n]),
+        label: scene.labels.unwrap_or_else(|| vec![NO_LABEL; n]),
+        report: Vec::new(),
+        xy64: scene.xy64,
+        sources: Vec::new(),
+    }
+}
+
+/// The label of every point of a scene whose file carries none.
+pub const NO_LABEL: u8 = u8::MAX;
 
 /// Where a room's output goes: `<out>/<area>/<room>.<ext>`.
 pub fn output_path(source: &RoomSource, ext: &str) -> PathBuf {
@@ -267,7 +293,7 @@ fn reusable(
 
 /// `collect`: caches one room as `<out>/<area>/<room>.room`.
 pub fn collect_room(source: &RoomSource, out: &LockedOutput, policy: BadLinePolicy) -> Result<RoomDone> {
-    if source.cached {
+    if source.is_cached() {
         return Err(Error::invalid(format!("{} is already a cached room; collect reads raw folders", source.path.display())));
     }
     let output = output_path(source, ROOM_EXT);
@@ -391,10 +417,24 @@ pub fn find_shards(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
     Ok(shards)
 }
 
+/// What [`stats`] found: the totals of every room or shard it could read,
+/// and each one it could not, with why (a damaged shard, a bad line).
+#[derive(Debug, Default)]
+pub struct Stats {
+    pub areas: Vec<AreaStats>,
+    /// (`Area_N/room` of the shard or room, the error naming its file), in order.
+    pub failed: Vec<(String, Error)>,
+    /// Whether the input was a split output (shards were read, not rooms).
+    pub of_shards: bool,
+}
+
 /// Per-area totals of a raw tree, a `collect` output or a `split` output.
-/// `progress` is called once per room or shard with its name.
-pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)) -> Result<Vec<AreaStats>> {
-    let mut areas: Vec<AreaStats> = Vec::new();
+/// `progress` is called once per room or shard with its name. A shard or
+/// room that cannot be read is listed in [`Stats::failed`] and the others
+/// are counted, so one damaged file hides neither the rest nor the other
+/// damaged ones; every array of a shard is checked against its checksum.
+pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)) -> Result<Stats> {
+    let mut stats = Stats::default();
     let entry = |areas: &mut Vec<AreaStats>, area: &str| -> usize {
         if areas.last().is_none_or(|a| a.area != area) {
             areas.push(AreaStats { area: area.to_string(), ..AreaStats::default() });
@@ -403,32 +443,52 @@ pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)
     };
     let shards = if input.is_dir() { find_shards(input)? } else { Vec::new() };
     if !shards.is_empty() {
+        stats.of_shards = true;
+        let read = |path: &Path| -> Result<(Header, [u64; CLASSES.len()])> {
+            let header = read_shard_header(path)?;
+            store::verify(path, &header)?;
+            let labels = header.array("labels").ok_or_else(|| store::damaged(path, "it has no labels array"))?;
+            let histogram = class_histogram(&store::read_array(path, labels)?);
+            Ok((header, histogram))
+        };
         for (area, path) in shards {
             progress(&path.to_string_lossy());
-            let header = read_shard_header(&path)?;
-            let k = entry(&mut areas, &area);
-            let labels = header.array("labels").cloned().expect("checked by read_shard_header");
-            let histogram = class_histogram(&store::read_array(&path, &labels)?);
-            let a = &mut areas[k];
+            let (header, histogram) = match read(&path) {
+                Ok(read) => read,
+                Err(error) => {
+                    let room = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                    stats.failed.push((format!("{area}/{room}"), error));
+                    continue;
+                }
+            };
+            let k = entry(&mut stats.areas, &area);
+            let a = &mut stats.areas[k];
             a.rooms += 1;
             a.points += header.meta("points").and_then(|p| p.parse::<u64>().ok()).unwrap_or(0);
-            *a.blocks.get_or_insert(0) += labels.shape.first().copied().unwrap_or(0);
+            *a.blocks.get_or_insert(0) += header.array("labels").and_then(|l| l.shape.first().copied()).unwrap_or(0);
             for (total, count) in a.class_points.iter_mut().zip(histogram) {
                 *total += count;
             }
         }
-        return Ok(areas);
+        return Ok(stats);
     }
     for source in find_rooms(input, &[])? {
-        progress(&format!("{}/{}", source.area, source.name));
-        let room = load_source(&source, policy)?;
-        let k = entry(&mut areas, &source.area);
-        let a = &mut areas[k];
+        let name = format!("{}/{}", source.area, source.name);
+        progress(&name);
+        let room = match load_source(&source, policy) {
+            Ok(room) => room,
+            Err(error) => {
+                stats.failed.push((name, error));
+                continue;
+            }
+        };
+        let k = entry(&mut stats.areas, &source.area);
+        let a = &mut stats.areas[k];
         a.rooms += 1;
         a.points += room.len() as u64;
         for (total, count) in a.class_points.iter_mut().zip(class_histogram(&room.label)) {
             *total += count;
         }
     }
-    Ok(areas)
+    Ok(stats)
 }

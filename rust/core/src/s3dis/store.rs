@@ -165,7 +165,7 @@ pub fn remove_stale_temporaries(path: &Path) -> Result<()> {
 /// Writes the temporary file beside `path` with `write` (given its path),
 /// syncs it and renames it to `path`: readers see the old file or the whole
 /// new one, never a part. The temporary is removed if anything fails.
-fn write_via_temporary(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<()> {
+pub fn write_via_temporary(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<()> {
     if let Some(dir) = path.parent() {
         fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
@@ -265,14 +265,13 @@ pub fn write_file(path: &Path, kind: &str, meta: &[(String, String)], arrays: &[
 
 /// A prepared file that cannot be read: what is wrong and what to do.
 pub(crate) fn damaged(path: &Path, why: &str) -> Error {
-    Error::Format {
-        path: path.to_path_buf(),
-        line: 0,
-        message: format!(
+    Error::in_file(
+        path,
+        format!(
             "damaged or foreign prepared file: {why}; delete it and make it again \
              (collect makes .room files, split .blocks files; a rerun of the same command redoes it)"
         ),
-    }
+    )
 }
 
 /// Reads and checks a header without reading the arrays: the header length
