@@ -136,3 +136,18 @@ def test_both_commands_split_scene_files_into_the_same_blocks(tmp_path: Path) ->
             np.testing.assert_array_equal(first.features, other.features)
             np.testing.assert_array_equal(first.indices, other.indices)
         assert load_manifest(out).equals(load_manifest(outs[0]))
+
+
+def test_a_file_named_from_its_own_folder_takes_that_folder_as_area(tmp_path: Path) -> None:
+    folder, _ = scans(tmp_path)
+    commands = [[sys.executable, "-m", "contextnet3d.cli", "prepare", "scenes"]]
+    binary = REPO / "target" / "release" / "contextnet3d-blocks"
+    if binary.is_file():
+        commands.append([str(binary), "split"])
+    for k, command in enumerate(commands):
+        out = tmp_path / f"out{k}"
+        # "room_b.ply" has the parent "" until made absolute: its area is still "scans".
+        run = subprocess.run([*command, "room_b.ply", str(out), "--num-point", "64", "--min-points", "5", "--quiet"],
+                             cwd=folder, capture_output=True, text=True, timeout=120)  # fmt: skip
+        assert run.returncode == 0, run.stderr
+        assert (out / "scans" / "room_b.blocks").is_file()

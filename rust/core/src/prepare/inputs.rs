@@ -115,9 +115,12 @@ fn scene_format(path: &Path) -> Option<SceneFormat> {
 }
 
 fn scene_source(path: &Path) -> RoomSource {
-    let area = path
-        .parent()
-        .and_then(|parent| parent.canonicalize().ok())
+    // `tile.las` is in the current folder: its parent is "" until canonical.
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let area = parent
+        .canonicalize()
+        .ok()
+        .as_deref()
         .and_then(|parent| parent.file_name().map(|n| n.to_string_lossy().into_owned()))
         .unwrap_or_else(|| UNNAMED_AREA.to_string());
     let name = path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
