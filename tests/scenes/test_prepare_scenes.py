@@ -136,18 +136,25 @@ def test_both_commands_split_scene_files_into_the_same_blocks(tmp_path: Path) ->
             np.testing.assert_array_equal(first.features, other.features)
             np.testing.assert_array_equal(first.indices, other.indices)
         assert load_manifest(out).equals(load_manifest(outs[0]))
+    if binary.is_file():  # stats reads a scenes output too: its area, blocks, and no class for label 255
+        stats = subprocess.run([str(binary), "stats", str(outs[0])], capture_output=True, text=True, timeout=60)
+        assert stats.returncode == 0, stats.stderr
+        assert "scans" in stats.stdout, stats.stdout
+        blocks = load_manifest(outs[0]).height
+        assert str(blocks) in stats.stdout, stats.stdout
 
 
-def test_a_file_named_from_its_own_folder_takes_that_folder_as_area(tmp_path: Path) -> None:
+def test_paths_relative_to_the_current_folder_name_the_area_and_the_new_out(tmp_path: Path) -> None:
     folder, _ = scans(tmp_path)
     commands = [[sys.executable, "-m", "contextnet3d.cli", "prepare", "scenes"]]
     binary = REPO / "target" / "release" / "contextnet3d-blocks"
     if binary.is_file():
         commands.append([str(binary), "split"])
     for k, command in enumerate(commands):
-        out = tmp_path / f"out{k}"
-        # "room_b.ply" has the parent "" until made absolute: its area is still "scans".
-        run = subprocess.run([*command, "room_b.ply", str(out), "--num-point", "64", "--min-points", "5", "--quiet"],
+        out = folder / f"out{k}"
+        # "room_b.ply" has the parent "" until made absolute: its area is still
+        # "scans"; so has the new OUT, whose free disk is the current folder's.
+        run = subprocess.run([*command, "room_b.ply", out.name, "--num-point", "64", "--min-points", "5", "--quiet"],
                              cwd=folder, capture_output=True, text=True, timeout=120)  # fmt: skip
         assert run.returncode == 0, run.stderr
         assert (out / "scans" / "room_b.blocks").is_file()

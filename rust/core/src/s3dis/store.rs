@@ -191,13 +191,16 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&mut dyn Write) -> std::
     })
 }
 
-/// Free bytes on the disk that holds `path` (or its nearest existing folder).
+/// Free bytes on the disk that holds `path` (or its nearest existing folder;
+/// for a relative path none of whose parts exist yet, the current folder).
 pub fn available_space(path: &Path) -> Result<u64> {
     let mut at = path;
     while !at.exists() {
         match at.parent() {
             Some(parent) if !parent.as_os_str().is_empty() => at = parent,
-            _ => break,
+            // `out` (a new folder here) has the parent "": the current folder.
+            Some(_) => at = Path::new("."),
+            None => break,
         }
     }
     fs4::available_space(at).map_err(|e| Error::io(at, e))

@@ -64,12 +64,13 @@ pub fn find_rooms(input: &Path, areas: &[u32]) -> Result<Vec<RoomSource>> {
     Ok(rooms)
 }
 
-/// The block shards under an output of `split`, in (area, room) order.
+/// The block shards under an output of `split`, in (area, room) order: the
+/// `Area_N` folders by number, then the folders of scene files by name.
 pub fn find_shards(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
     let mut shards = Vec::new();
     for area_dir in sorted_children(dir)? {
         let area = area_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        if !area_dir.is_dir() || area_number(&area).is_none() {
+        if !area_dir.is_dir() {
             continue;
         }
         for child in sorted_children(&area_dir)? {
@@ -78,6 +79,6 @@ pub fn find_shards(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
             }
         }
     }
-    shards.sort_by_key(|(area, path)| (area_number(area), path.clone()));
+    shards.sort_by_key(|(area, path)| (area_number(area).is_none(), area_number(area), area.clone(), path.clone()));
     Ok(shards)
 }

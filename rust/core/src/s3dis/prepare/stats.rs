@@ -8,10 +8,11 @@ use crate::s3dis::store::{self, Header};
 use crate::s3dis::{CLASSES, CLUTTER};
 use super::*;
 
-/// Point counts per class of a set of rooms (for `stats`).
+/// Point counts per class of a set of rooms (for `stats`); points of a
+/// scene without labels ([`NO_LABEL`]) are in no class.
 pub fn class_histogram(label: &[u8]) -> [u64; CLASSES.len()] {
     let mut counts = [0u64; CLASSES.len()];
-    for &l in label {
+    for &l in label.iter().filter(|&&l| l != NO_LABEL) {
         counts[(l as usize).min(usize::from(CLUTTER))] += 1;
     }
     counts
