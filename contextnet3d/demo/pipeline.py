@@ -184,14 +184,13 @@ def generate(settings: DemoSettings) -> Path:
 
 def prepare_blocks(settings: DemoSettings, raw: Path) -> Path:
     """Grid blocks of every area through the Rust preparation (``prepare s3dis``)."""
+    from contextnet3d.blocks import BlockOptions
     from contextnet3d.s3dis import prepare
 
     r = settings.recipe
     blocks = settings.out / "blocks"
-    prepare(
-        raw, blocks, block_size=r.block_size, stride=r.stride, num_point=r.num_point,
-        features="centered", seed=settings.seed, progress=settings.progress,
-    )  # fmt: skip
+    options = BlockOptions(block_size=r.block_size, stride=r.stride, num_point=r.num_point, features="centered", seed=settings.seed)
+    prepare(raw, blocks, options, progress=settings.progress)
     return blocks
 
 

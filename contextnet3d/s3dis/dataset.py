@@ -24,6 +24,7 @@ import torch
 from torch.utils.data import Dataset, Sampler
 
 from contextnet3d import DataFormatError
+from contextnet3d.blocks import BlockOptions
 from contextnet3d.s3dis.blocks import Blocks, RandomBlockSampler
 from contextnet3d.s3dis.prepare import MANIFEST, load_manifest, read_room_file, read_shard
 from contextnet3d.s3dis.room import CLASSES
@@ -216,7 +217,7 @@ class S3DISRandomBlocks(Dataset[dict[str, Any]]):
         # The room's cell index is built once per room and process, then every
         # block of the room drawn from it (not rebuilt per block).
         room = read_room_file(self.rooms[r])
-        return RandomBlockSampler(room, block_size=self.block_size, num_point=self.num_point)
+        return RandomBlockSampler(room, BlockOptions(block_size=self.block_size, num_point=self.num_point))
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         r = self.room_of(i)
