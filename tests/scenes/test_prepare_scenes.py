@@ -101,6 +101,11 @@ def test_scene_files_become_shards_equal_to_the_block_kernel(tmp_path: Path) -> 
     again = prepare_scenes(folder, out, OPTIONS, progress=False)  # the folder: both scenes, notes.md passed over
     assert [r["outcome"] for r in again.rooms] == ["skipped", "skipped"]
     assert again.summary().startswith(f"2 rooms (0 written, 2 already done, 0 redone), {4000 + 3000} points")
+    write_las(folder / "tile_a.las", n=3500)  # a changed input is redone, the other kept
+    changed = prepare_scenes(folder, out, OPTIONS, progress=False)
+    assert [r["outcome"] for r in changed.rooms] == ["skipped", "redone"]  # room_b, tile_a (name order)
+    assert "its input changed" in changed.rooms[1]["reason"], changed.rooms[1]["reason"]
+    assert read_shard(out / "scans" / "tile_a.blocks").indices.max() < 3500
 
 
 def test_bad_scene_inputs_are_refused_before_any_work(tmp_path: Path) -> None:
