@@ -179,15 +179,13 @@ def check_threads(threads: int, *, flags: bool = False) -> int:
 def check_paths(raw: str, out: str) -> None:
     """Checks RAW (a folder of rooms) and OUT (not a file) before a run."""
 
-def check_disk(
-    rooms: list[tuple[str, str, str, bool]], out: str, *, split: tuple[float, float, int, int] | None = None
-) -> None:
-    """Refuses a run whose estimated output exceeds OUT's free disk."""
+def check_disk(rooms: list[tuple[str, str, str, bool]], out: str, *, options: Any = None) -> None:
+    """Refuses a run whose estimated output exceeds OUT's free disk (options: a split's BlockOptions, None for collect)."""
 
 def check_memory(
     rooms: list[tuple[str, str, str, bool]],
     *,
-    split: tuple[float, float, int, int] | None = None,
+    options: Any = None,
     rooms_in_flight: int = 1,
     flags: bool = False,
 ) -> None:

@@ -123,16 +123,16 @@ def run(args: argparse.Namespace) -> int:
         # naming keywords.
         _native.check_paths(args.raw, args.out)
         sources = _native.find_rooms(args.raw, areas=list(args.areas or []))
-        split = None if args.collect else (args.block_size, args.stride, args.num_point, args.min_points)
-        _native.check_disk(sources, args.out, split=split)
-        _native.check_memory(sources, split=split, flags=True)
+        options = None if args.collect else block_options_of(args)
+        _native.check_disk(sources, args.out, options=options)
+        _native.check_memory(sources, options=options, flags=True)
         if args.collect:
             result = collect(args.raw, args.out, areas=args.areas, on_bad_line=args.on_bad_line,
                              progress=not args.quiet, raise_on_failure=False,
                              wait_for_lock=args.wait_for_lock)  # fmt: skip
         else:
             result = prepare(
-                args.raw, args.out, block_options_of(args), areas=args.areas, on_bad_line=args.on_bad_line,
+                args.raw, args.out, options, areas=args.areas, on_bad_line=args.on_bad_line,
                 progress=not args.quiet, raise_on_failure=False, wait_for_lock=args.wait_for_lock,
             )  # fmt: skip
         failed = report_run(result, "collect" if args.collect else "split")

@@ -10,11 +10,12 @@ use contextnet3d_core::s3dis::prepare::{self, RoomSource, SourceKind};
 use contextnet3d_core::s3dis::run_arguments::{self, Naming};
 use contextnet3d_core::s3dis::store::{self, Header};
 use contextnet3d_core::blocks::{Features, Sampling};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::errors::{guarded, IntoPyResult};
+use crate::options::PyBlockOptions;
 
 /// The lock on an output folder, held until `release()` or the end of a
 /// `with` block (or the process). Another run into the folder, from Python
@@ -86,26 +87,6 @@ fn room_sources(rooms: Vec<SourceTuple>) -> Vec<RoomSource> {
     rooms.into_iter().map(|(area, name, path, cached)| RoomSource { area, name, path, kind: if cached { SourceKind::CachedRoom } else { SourceKind::RawRoom } }).collect()
 }
 
-/// The block options behind `split` = (block_size, stride, num_point,
-/// min_points), what the estimates read; None for a collect.
-fn split_options(split: Option<(f64, f64, usize, usize)>) -> PyResult<Option<contextnet3d_core::blocks::BlockOptions>> {
-    split
-        .map(|(block_size, stride, num_point, min_points)| {
-            let options = contextnet3d_core::blocks::BlockOptions {
-                block_size,
-                stride,
-                num_point,
-                min_points,
-                sampling: Sampling::NoReplacement,
-                features: Features::PointNet,
-                seed: 0,
-            };
-            options.validate().map(|()| options)
-        })
-        .transpose()
-        .map_err(|e| PyValueError::new_err(e.to_string()))
-}
-
 // A panic in any of these is a RuntimeError naming the function (errors::guard).
 guarded! {
 /// The checked header of a prepared file: `{"arrays": [(name, numpy dtype,
@@ -166,30 +147,30 @@ fn check_paths(py: Python<'_>, raw: PathBuf, out: PathBuf) -> PyResult<()> {
 }
 
 
-/// Refuses a run whose estimated output exceeds OUT's free disk; `split`
-/// is (block_size, stride, num_point, min_points) of a split, None for a collect.
+/// Refuses a run whose estimated output exceeds OUT's free disk; `options`
+/// is the `BlockOptions` of a split, None for a collect.
 #[pyfunction]
-#[pyo3(signature = (rooms, out, *, split = None))]
-fn check_disk(py: Python<'_>, rooms: Vec<SourceTuple>, out: PathBuf, split: Option<(f64, f64, usize, usize)>) -> PyResult<()> {
+#[pyo3(signature = (rooms, out, *, options = None))]
+fn check_disk(py: Python<'_>, rooms: Vec<SourceTuple>, out: PathBuf, options: Option<PyBlockOptions>) -> PyResult<()> {
     let rooms = room_sources(rooms);
-    let options = split_options(split)?;
+    let options = options.map(|PyBlockOptions(options)| options);
     py.detach(|| run_arguments::check_disk(&rooms, &out, options.as_ref())).into_py_result()
 }
 
 /// Refuses a run whose `rooms_in_flight` largest rooms need more memory
 /// than is available (a `ValueError` saying what to change: with `flags`
-/// in `--num-point` words, else `num_point`); `split` as for check_disk.
+/// in `--num-point` words, else `num_point`); `options` as for check_disk.
 #[pyfunction]
-#[pyo3(signature = (rooms, *, split = None, rooms_in_flight = 1, flags = false))]
+#[pyo3(signature = (rooms, *, options = None, rooms_in_flight = 1, flags = false))]
 fn check_memory(
     py: Python<'_>,
     rooms: Vec<SourceTuple>,
-    split: Option<(f64, f64, usize, usize)>,
+    options: Option<PyBlockOptions>,
     rooms_in_flight: usize,
     flags: bool,
 ) -> PyResult<()> {
     let rooms = room_sources(rooms);
-    let options = split_options(split)?;
+    let options = options.map(|PyBlockOptions(options)| options);
     let naming = if flags { Naming::Flags } else { Naming::Keywords };
     py.detach(|| run_arguments::check_memory(naming, &rooms, options.as_ref(), rooms_in_flight)).into_py_result()
 }
