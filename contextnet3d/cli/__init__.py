@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 import contextnet3d
-from contextnet3d.cli import demo, prepare_modelnet40, prepare_s3dis, prepare_shapenet_part, train
+from contextnet3d.cli import demo, prepare_modelnet40, prepare_s3dis, prepare_scenes, prepare_shapenet_part, train
 from contextnet3d.cli import export, predict
 
 
@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     prepare = commands.add_parser("prepare", help="prepare a dataset for training")
     datasets = prepare.add_subparsers(dest="dataset", required=True, metavar="DATASET")
     prepare_s3dis.register(datasets)
+    prepare_scenes.register(datasets)
     prepare_modelnet40.register(datasets)
     prepare_shapenet_part.register(datasets)
     train.register(commands)

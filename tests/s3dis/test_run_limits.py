@@ -7,7 +7,6 @@ already in the output folder stays as it was."""
 
 from __future__ import annotations
 
-import importlib
 import os
 import re
 import shutil
@@ -18,10 +17,6 @@ import pytest
 
 from contextnet3d.s3dis import collect, prepare
 from contextnet3d.s3dis.prepare import OutputNotWrittenError
-
-# The module itself: `contextnet3d.s3dis.prepare` as an attribute is the function
-# the package re-exports, so `import ... as` would bind the function.
-prepare_module = importlib.import_module("contextnet3d.s3dis.prepare")
 
 from .test_prepare import PARAMS, cli_arguments, cli_commands, synthetic_tree
 
@@ -136,18 +131,18 @@ def test_a_bad_thread_count_in_the_environment_is_refused_before_any_work(tmp_pa
         assert len(set(errors)) == 1, errors
 
 
-def test_a_report_that_cannot_be_written_keeps_the_failures_and_what_was_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_report_that_cannot_be_written_keeps_the_failures_and_what_was_written(tmp_path: Path) -> None:
     raw, out = synthetic_tree(tmp_path / "raw", rooms=2, points=4_000), tmp_path / "out"
     first = prepare(raw, out, progress=False, **PARAMS)
-    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file() and not p.name.startswith(".")}
     add_bad_room(raw)
-    real_write = prepare_module.write_atomically
-
-    def read_only(path: Path, write: object) -> None:
-        # As a read-only folder answers (tests run as root, whom chmod does not stop).
-        raise PermissionError(13, "Permission denied", str(path.with_name(f".{path.name}.tmp-{os.getpid()}")))
-
-    monkeypatch.setattr(prepare_module, "write_atomically", read_only)
+    # Folders where the manifest and report go: their temporaries cannot be
+    # renamed onto them, as a read-only or full folder refuses them (tests
+    # run as root, whom chmod does not stop). The core's loop writes both.
+    for name in ("manifest.parquet", "report.tsv"):
+        (out / name).rename(tmp_path / name)
+        (out / name).mkdir()
+        (out / name / "kept.txt").write_text("mine")
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file() and not p.name.startswith(".")}
     with pytest.raises(OutputNotWrittenError) as caught:
         prepare(raw, out, progress=False, raise_on_failure=False, **PARAMS)
     message = str(caught.value)
@@ -156,15 +151,19 @@ def test_a_report_that_cannot_be_written_keeps_the_failures_and_what_was_written
     assert "1 rooms failed:" in message and "Area_1/office_9:" in message and "wall_1.txt, line 2" in message, message
     assert "rerun the same command" in message
     assert isinstance(caught.value, OSError)  # what callers that catch OSError expect
+    assert all(isinstance(error, OSError) for error in caught.value.errors)
     assert [room for room, _ in caught.value.preparation.failures] == ["Area_1/office_9"]
     assert len(caught.value.preparation.rooms) == len(first.rooms) == 2
-    # Nothing that was in the folder changed: shards, manifest and report of the first run.
+    # Nothing that was in the folder changed: the shards and the folders in the way.
     after = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file() and not p.name.startswith(".")}
     assert after == before
-    monkeypatch.setattr(prepare_module, "write_atomically", real_write)
+    assert not [p for p in out.rglob(".*tmp-*")]  # no temporary left behind
+    for name in ("manifest.parquet", "report.tsv"):
+        shutil.rmtree(out / name)
     again = prepare(raw, out, progress=False, raise_on_failure=False, **PARAMS)  # writable again: goes on
     assert [room for room, _ in again.failures] == ["Area_1/office_9"]
     assert [r["outcome"] for r in again.rooms] == ["skipped", "skipped"]
+    assert (out / "manifest.parquet").read_bytes() == (tmp_path / "manifest.parquet").read_bytes()
 
 
 def test_both_commands_list_the_failed_rooms_when_the_report_cannot_be_written(tmp_path: Path) -> None:

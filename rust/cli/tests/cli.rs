@@ -226,12 +226,13 @@ fn bad_arguments_are_refused_before_any_work_with_what_is_allowed() {
     }
     let threads = run(&["--threads", "-2", "split", raw.to_str().unwrap(), out.to_str().unwrap()]);
     assert!(text(&threads.stderr).contains("--threads must be a whole number >= 1, got -2"), "{}", text(&threads.stderr));
-    fs::write(dir.join("notes.txt"), "x").unwrap();
-    let file_raw = run(&["split", dir.join("notes.txt").to_str().unwrap(), out.to_str().unwrap()]);
+    // (a .txt file is a scene split reads: a file of no scene format is refused)
+    fs::write(dir.join("notes.md"), "x").unwrap();
+    let file_raw = run(&["split", dir.join("notes.md").to_str().unwrap(), out.to_str().unwrap()]);
     assert!(text(&file_raw.stderr).contains("is a file, not a folder"), "{}", text(&file_raw.stderr));
     let one_room = run(&["collect", raw.join("Area_1/office_1").to_str().unwrap(), out.to_str().unwrap()]);
     assert!(text(&one_room.stderr).contains(&format!("give its area folder instead: {}", raw.join("Area_1").display())));
-    let file_out = run(&["split", raw.to_str().unwrap(), dir.join("notes.txt").to_str().unwrap()]);
+    let file_out = run(&["split", raw.to_str().unwrap(), dir.join("notes.md").to_str().unwrap()]);
     assert!(text(&file_out.stderr).contains("is a file; OUT must be a folder"), "{}", text(&file_out.stderr));
     assert_eq!(file_out.status.code(), Some(2));
     assert!(!out.exists(), "nothing is made when an argument is wrong");

@@ -10,6 +10,8 @@ mod arrays;
 mod inference;
 mod errors;
 mod kd_order;
+mod options;
+mod prepare;
 mod s3dis;
 mod sampling;
 mod scenes;
@@ -26,6 +28,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     inference::register(m)?;
     errors::register(m)?;
     kd_order::register(m)?;
+    options::register(m)?;
+    prepare::register(m)?;
     s3dis::register(m)?;
     sampling::register(m)?;
     scenes::register(m)?;

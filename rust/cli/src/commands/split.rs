@@ -8,10 +8,10 @@ use std::time::Instant;
 use clap::ValueEnum;
 use contextnet3d_core::s3dis::run_arguments::{self, Naming};
 use contextnet3d_core::blocks::{Features, Sampling};
-use contextnet3d_core::s3dis::{manifest, prepare};
+use contextnet3d_core::prepare::run::Job;
 use contextnet3d_core::Result;
 
-use super::{finish, for_each_room, RoomSelection};
+use super::{finish, RoomSelection};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum SamplingArg {
@@ -32,8 +32,11 @@ enum FeaturesArg {
 /// Cut rooms into training blocks and write a Parquet manifest.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The raw dataset (folder of Area_N), one Area_N folder, or an output of collect.
-    input: PathBuf,
+    /// The raw dataset (folder of Area_N), one Area_N folder, an output of
+    /// collect, scene files (PLY, LAS/LAZ, PCD, npy, txt), folders of them or
+    /// globs; a scene file is prepared as <its folder>/<its stem>.
+    #[arg(required = true, num_args = 1..)]
+    inputs: Vec<PathBuf>,
     /// Output folder (created; rooms already done with the same parameters are kept).
     out: PathBuf,
     // Numbers are taken wide and signed (and `-0.5` as a value, not a flag),
@@ -82,9 +85,7 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
         sampling,
         features,
     )?;
-    let (rooms, out) = args.rooms.start(&args.input, &args.out, Some(&options))?;
-    let policy = args.rooms.policy();
-    let (done, failed) = for_each_room(&rooms, quiet, |source| prepare::split_room(source, &out, &options, policy));
-    let written = manifest::write_manifest(&out.dir().join(prepare::MANIFEST), &prepare::manifest(&done));
-    finish(out.dir(), &done, &failed, "split", start.elapsed().as_secs_f64(), written)
+    let job = Job::Split(options);
+    let run = args.rooms.run(args.inputs.clone(), args.out.clone(), job, quiet)?;
+    finish(&args.out, &run, &job, start.elapsed().as_secs_f64())
 }

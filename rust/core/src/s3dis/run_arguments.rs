@@ -7,7 +7,8 @@
 use std::path::Path;
 
 use crate::blocks::{BlockOptions, CHANNELS};
-use super::prepare::{self, RoomSource};
+use super::prepare::{self, RoomSource, SourceKind};
+use crate::scenes::{SceneFormat, SceneReader};
 use super::{inputs, store};
 use crate::error::{Error, Result};
 use crate::{memory, parallel};
@@ -165,12 +166,19 @@ pub fn check_paths(raw: &Path, out: &Path) -> Result<()> {
             parent.display()
         )));
     }
+    check_out(Some(raw), out)
+}
+
+/// Checks OUT before anything is made: not a file, and not `raw` (the
+/// input folder, where there is one) itself.
+pub fn check_out(raw: Option<&Path>, out: &Path) -> Result<()> {
     if out.exists() && !out.is_dir() {
         return Err(Error::invalid(format!(
             "{} is a file; OUT must be a folder (a new one, or the output of an earlier run to resume)",
             out.display()
         )));
     }
+    let Some(raw) = raw else { return Ok(()) };
     if let (Ok(a), Ok(b)) = (raw.canonicalize(), out.canonicalize()) {
         if a == b {
             return Err(Error::invalid(format!("OUT {} is RAW itself; give another folder so that the raw data stays as it is", out.display())));
@@ -179,13 +187,22 @@ pub fn check_paths(raw: &Path, out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Points of a room, from its input's size (raw) or its cached header.
+/// Points of a room, from its input's size (raw), its cached header, or a
+/// scene file's header (LAS/LAZ and PLY say their count; the other formats
+/// are estimated from their size, as raw text).
 fn points_of(source: &RoomSource) -> u64 {
-    if source.cached {
+    if source.is_cached() {
         return prepare::read_room_header(&source.path)
             .ok()
             .and_then(|h| h.array("label").map(|a| a.shape[0] as u64))
             .unwrap_or(0);
+    }
+    if source.kind == SourceKind::SceneFile
+        && matches!(SceneFormat::of_path(&source.path), Some(SceneFormat::Las | SceneFormat::Laz | SceneFormat::Ply))
+    {
+        if let Ok(reader) = SceneReader::open(&source.path) {
+            return reader.len();
+        }
     }
     inputs::fingerprint(source).map_or(0, |f| inputs::total_size(&f) / RAW_BYTES_PER_POINT)
 }
