@@ -98,7 +98,10 @@ class DemoSettings:
     Attributes:
         out: the output folder.
         budget_s: training seconds per model (the same for both).
-        rooms_per_area: synthetic rooms in each area.
+        rooms_per_area: synthetic rooms in each area. 8: with 4 (8 training rooms)
+            3DContextNet's held-out block mIoU peaked after about 1,900 steps and fell
+            while its training loss went on down; twice the rooms cost seconds to
+            generate and kept it rising (docs/demo.md).
         density: synthetic points per square metre of building surface.
         seed: the data's and the runs' seed.
         quick: the test suite's short run (small data, a short budget).
@@ -109,7 +112,7 @@ class DemoSettings:
 
     out: Path
     budget_s: float = 240.0
-    rooms_per_area: int = 4
+    rooms_per_area: int = 8
     density: float = 600.0
     seed: int = 0
     quick: bool = False
