@@ -55,9 +55,33 @@ def block_options_of(args: argparse.Namespace) -> Any:
     )  # fmt: skip
 
 
-def report_run(result: Any, kind: str) -> int | None:
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
+    """--threads, --wait-for-lock and --quiet: how any preparation run goes."""
+    p.add_argument("--threads", type=int, help="worker threads (default: every core)")
+    p.add_argument("--wait-for-lock", action="store_true",
+                   help="when another run is writing to OUT, wait for it to end (default: exit at once, naming it)")  # fmt: skip
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+
+
+def check_run_arguments(args: argparse.Namespace, *, blocks: bool) -> None:
+    """The thread count and (for a split) the block flags, checked by the core in
+    the words of contextnet3d-blocks, before anything is read or made."""
+    if args.threads is not None:
+        set_num_threads(_native.check_threads(args.threads, flags=True))
+    else:  # CONTEXTNET3D_NUM_THREADS, checked now rather than by the first room
+        num_threads()
+    if blocks:
+        _native.check_block_arguments(
+            block_size=args.block_size, stride=args.stride, num_point=args.num_point,
+            min_points=args.min_points, seed=args.seed, sampling=args.sampling,
+            features=args.features, flags=True,
+        )  # fmt: skip
+
+
+def report_run(result: Any, kind: str, *, bad_line_flag: bool = True) -> int | None:
     """Prints a run's summary, its first report entries and its failed rooms
-    (as ``contextnet3d-blocks`` does); the exit code when rooms failed."""
+    (as ``contextnet3d-blocks`` does); the exit code when rooms failed.
+    ``bad_line_flag``: the command has --on-bad-line, so suggest it."""
     print(f"{kind}: {result.summary()}")
     report = result.report
     for entry in report[:SHOWN]:
@@ -70,7 +94,7 @@ def report_run(result: Any, kind: str) -> int | None:
         for room, error in result.failures:
             print(f"  {room}: {error}", file=sys.stderr)
         if all(isinstance(e, DataFormatError) for _, e in result.failures):
-            if any(_BAD_LINE.search(str(e)) for _, e in result.failures):  # not for a damaged file
+            if bad_line_flag and any(_BAD_LINE.search(str(e)) for _, e in result.failures):  # not for a damaged file
                 print("rerun with --on-bad-line skip to drop lines that cannot be repaired "
                       "(finished rooms are kept)", file=sys.stderr)  # fmt: skip
             return EXIT_DATA
@@ -95,10 +119,7 @@ def register(datasets: Any) -> None:
     p.add_argument("--collect", action="store_true",
                    help="only parse rooms into OUT/Area_N/<room>.room (memory-mappable), no blocks")  # fmt: skip
     p.add_argument("--hdf5", metavar="DIR", help="also export PointNet's HDF5 layout to DIR (needs h5py)")
-    p.add_argument("--threads", type=int, help="worker threads (default: every core)")
-    p.add_argument("--wait-for-lock", action="store_true",
-                   help="when another run is writing to OUT, wait for it to end (default: exit at once, naming it)")  # fmt: skip
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    add_run_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -106,18 +127,7 @@ def run(args: argparse.Namespace) -> int:
     from contextnet3d.s3dis import collect, export_hdf5, prepare
 
     try:
-        # The same checks, in the same words, as contextnet3d-blocks (both
-        # call the core), before anything is read or made.
-        if args.threads is not None:
-            set_num_threads(_native.check_threads(args.threads, flags=True))
-        else:  # CONTEXTNET3D_NUM_THREADS, checked now rather than by the first room
-            num_threads()
-        if not args.collect:
-            _native.check_block_arguments(
-                block_size=args.block_size, stride=args.stride, num_point=args.num_point,
-                min_points=args.min_points, seed=args.seed, sampling=args.sampling,
-                features=args.features, flags=True,
-            )  # fmt: skip
+        check_run_arguments(args, blocks=not args.collect)
         # RAW and OUT, the disk and the memory, checked as (and in the words
         # of) contextnet3d-blocks; prepare() and collect() check them again,
         # naming keywords.

@@ -8,8 +8,11 @@ import argparse
 import sys
 from typing import Any
 
-from contextnet3d import DataFormatError, _native, num_threads, set_num_threads
-from contextnet3d.cli.prepare_s3dis import EXIT_DATA, EXIT_IO, EXIT_USAGE, add_block_arguments, block_options_of, report_run
+from contextnet3d import DataFormatError
+from contextnet3d.cli.prepare_s3dis import (
+    EXIT_DATA, EXIT_IO, EXIT_USAGE, add_block_arguments, add_run_arguments, block_options_of, check_run_arguments,
+    report_run,
+)  # fmt: skip
 
 
 def register(datasets: Any) -> None:
@@ -24,10 +27,7 @@ def register(datasets: Any) -> None:
                    help="scene files, folders of them, globs (quoted: 'scans/*.laz') or S3DIS trees")  # fmt: skip
     p.add_argument("out", help="output folder")
     add_block_arguments(p)
-    p.add_argument("--threads", type=int, help="worker threads (default: every core)")
-    p.add_argument("--wait-for-lock", action="store_true",
-                   help="when another run is writing to OUT, wait for it to end (default: exit at once, naming it)")  # fmt: skip
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    add_run_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -35,20 +35,13 @@ def run(args: argparse.Namespace) -> int:
     from contextnet3d.s3dis.prepare import run_preparation
 
     try:
-        if args.threads is not None:
-            set_num_threads(_native.check_threads(args.threads, flags=True))
-        else:  # CONTEXTNET3D_NUM_THREADS, checked now rather than by the first scene
-            num_threads()
-        _native.check_block_arguments(
-            block_size=args.block_size, stride=args.stride, num_point=args.num_point,
-            min_points=args.min_points, seed=args.seed, sampling=args.sampling,
-            features=args.features, flags=True,
-        )  # fmt: skip
+        check_run_arguments(args, blocks=True)
         result = run_preparation(
             args.inputs, args.out, block_options_of(args), None, "error", not args.quiet,
             args.wait_for_lock, flags=True,
         )  # fmt: skip
-        failed = report_run(result, "split")
+        # No --on-bad-line here: a bad line fails its scene, so the hint is not given.
+        failed = report_run(result, "split", bad_line_flag=False)
         if failed is not None:
             return failed
     except DataFormatError as error:
