@@ -8,9 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from contextnet3d import DataFormatError
 
-EXIT_DATA, EXIT_USAGE, EXIT_IO = 1, 2, 3
+EXIT_USAGE = 2
 
 
 def register(commands: Any) -> None:
@@ -33,8 +32,7 @@ def register(commands: Any) -> None:
 def run_demo_command(args: argparse.Namespace) -> int:
     from contextnet3d.demo.pipeline import DemoSettings, run_demo
     from contextnet3d.demo.report import format_table, iou_table
-    from contextnet3d.train.config import ConfigError
-    from contextnet3d.train.loop import RunFolderError, TrainingDiverged
+    from contextnet3d.cli.train import run_guarded
 
     if args.budget is not None and args.budget <= 0:
         print(f"error: --budget must be > 0 seconds, got {args.budget}", file=sys.stderr)
@@ -46,22 +44,16 @@ def run_demo_command(args: argparse.Namespace) -> int:
     if args.budget is not None:
         changes["budget_s"] = args.budget
     settings = DemoSettings.quick_run(args.out, **changes) if args.quick else DemoSettings(out=args.out, **changes)
-    try:
+    def work() -> int:
         summary = run_demo(settings, report=print)
-    except (ConfigError, RunFolderError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return EXIT_USAGE
-    except (DataFormatError, TrainingDiverged) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return EXIT_DATA
-    except OSError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return EXIT_IO
-    print()
-    print(format_table(iou_table(summary)))
-    first = next(iter(summary["per_class_iou"]))
-    verdict = "reached" if summary["bar"]["passed"] else "not reached"
-    print(f"\n{first} mIoU {summary['contextnet_miou']:.3f} (bar 0.50 {verdict}), PointNet {summary['pointnet_miou']:.3f}; "
-          f"{summary['timings_s']['total']:.0f} s in all")  # fmt: skip
-    print(f"report: {args.out / 'report.html'}")
-    return 0
+        print()
+        print(format_table(iou_table(summary)))
+        first = next(iter(summary["per_class_iou"]))
+        verdict = "reached" if summary["bar"]["passed"] else "not reached"
+        print(f"\n{first} mIoU {summary['contextnet_miou']:.3f} (bar 0.50 {verdict}), PointNet {summary['pointnet_miou']:.3f}; "
+              f"{summary['timings_s']['total']:.0f} s in all")  # fmt: skip
+        print(f"report: {args.out / 'report.html'}")
+        return 0
+
+    # A rerun reuses the rooms, the blocks and the finished runs, and resumes a killed one.
+    return run_guarded(work, interrupted="interrupted; rerun the same command to resume (finished stages are kept)")

@@ -79,17 +79,20 @@ def register(commands: Any) -> None:
     p.set_defaults(run=run_ablation)
 
 
-def _guard(work: Any) -> int:
+RESUME_HINT = "interrupted; rerun the same command with --resume to continue from the last checkpoint"
+
+
+def run_guarded(work: Any, *, interrupted: str = RESUME_HINT) -> int:
     """Runs ``work()`` and turns the failures a user can act on into a message and
-    an exit code."""
+    an exit code (every command that trains: train, evaluate, cv, ablation, demo);
+    ``interrupted`` is what a Ctrl-C is told."""
     from contextnet3d.train.config import ConfigError
     from contextnet3d.train.loop import RunFolderError, TrainingDiverged
 
     try:
         return int(work())
     except KeyboardInterrupt:
-        print("interrupted; rerun the same command with --resume to continue from the last checkpoint",
-              file=sys.stderr)  # fmt: skip
+        print(interrupted, file=sys.stderr)
         return EXIT_INTERRUPTED
     except (ConfigError, RunFolderError) as error:
         print(f"error: {error}", file=sys.stderr)
@@ -120,7 +123,7 @@ def run_train(args: argparse.Namespace) -> int:
             print(f"{args.out}: {main} {summary[main]:.4f} after {trainer.position.step} steps")
         return 0
 
-    return _guard(work)
+    return run_guarded(work)
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
@@ -168,7 +171,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         print(table)
         return 0
 
-    return _guard(work)
+    return run_guarded(work)
 
 
 def run_cv(args: argparse.Namespace) -> int:
@@ -186,7 +189,7 @@ def run_cv(args: argparse.Namespace) -> int:
         print(format_table(f"{len(folds)}-fold", values, list(values)))
         return 0
 
-    return _guard(work)
+    return run_guarded(work)
 
 
 def run_ablation(args: argparse.Namespace) -> int:
@@ -205,4 +208,4 @@ def run_ablation(args: argparse.Namespace) -> int:
         print("\n".join(lines))
         return 0
 
-    return _guard(work)
+    return run_guarded(work)
