@@ -137,6 +137,18 @@ pub(crate) fn block_extent(layout: &impl RecordLayout, block: &[u8]) -> super::E
 /// Points a parallel task decodes at a time.
 const TASK_POINTS: usize = 1 << 13;
 
+/// A column's part `range` cut into the runs of [`TASK_POINTS`] the parallel
+/// tasks write, one a task; an absent column gives empty runs, so every task
+/// still has one of each.
+fn task_runs<T>(column: Option<&mut [T]>, range: std::ops::Range<usize>, tasks: usize) -> Vec<&mut [T]> {
+    let mut runs: Vec<&mut [T]> = match column {
+        Some(column) => column[range].chunks_mut(TASK_POINTS).collect(),
+        None => Vec::new(),
+    };
+    runs.resize_with(tasks, Default::default);
+    runs
+}
+
 /// Writes a block's points into `out` after the `filled` already there,
 /// shifted by `offset` in float64 (then cast to float32 for `xyz`), with
 /// their colours and labels: one decode per point, in parallel over runs of
@@ -148,17 +160,8 @@ pub(crate) fn fill_shifted(layout: &impl RecordLayout, block: &[u8], offset: [f6
     *filled += n;
     let block = &block[..n * stride];
     let tasks = n.div_ceil(TASK_POINTS);
-    let mut rgb: Vec<&mut [[u8; 3]]> = match out.rgb.as_deref_mut() {
-        Some(rgb) => rgb[range.clone()].chunks_mut(TASK_POINTS).collect(),
-        None => Vec::new(),
-    };
-    let mut labels: Vec<&mut [u8]> = match out.labels.as_deref_mut() {
-        Some(labels) => labels[range.clone()].chunks_mut(TASK_POINTS).collect(),
-        None => Vec::new(),
-    };
-    // Absent columns: empty runs, so every task has one of each.
-    rgb.resize_with(tasks, Default::default);
-    labels.resize_with(tasks, Default::default);
+    let mut rgb = task_runs(out.rgb.as_deref_mut(), range.clone(), tasks);
+    let mut labels = task_runs(out.labels.as_deref_mut(), range.clone(), tasks);
     block
         .par_chunks(stride * TASK_POINTS)
         .zip(out.xyz[range.clone()].par_chunks_mut(TASK_POINTS))
@@ -193,16 +196,8 @@ pub(crate) fn fill_unshifted(layout: &impl RecordLayout, block: &[u8], out: &mut
     *filled += n;
     let block = &block[..n * stride];
     let tasks = n.div_ceil(TASK_POINTS);
-    let mut rgb: Vec<&mut [[u8; 3]]> = match out.rgb.as_deref_mut() {
-        Some(rgb) => rgb[range.clone()].chunks_mut(TASK_POINTS).collect(),
-        None => Vec::new(),
-    };
-    let mut labels: Vec<&mut [u8]> = match out.labels.as_deref_mut() {
-        Some(labels) => labels[range.clone()].chunks_mut(TASK_POINTS).collect(),
-        None => Vec::new(),
-    };
-    rgb.resize_with(tasks, Default::default);
-    labels.resize_with(tasks, Default::default);
+    let mut rgb = task_runs(out.rgb.as_deref_mut(), range.clone(), tasks);
+    let mut labels = task_runs(out.labels.as_deref_mut(), range.clone(), tasks);
     let bits: &mut [[u32; 3]] = bytemuck::cast_slice_mut(&mut out.xyz[range.clone()]);
     let block_extent = block
         .par_chunks(stride * TASK_POINTS)
@@ -254,16 +249,8 @@ pub(crate) fn fill_chunk(layout: &impl RecordLayout, block: &[u8], out: &mut sup
     *filled += n;
     let block = &block[..n * stride];
     let tasks = n.div_ceil(TASK_POINTS);
-    let mut rgb: Vec<&mut [[u8; 3]]> = match out.rgb.as_deref_mut() {
-        Some(rgb) => rgb[range.clone()].chunks_mut(TASK_POINTS).collect(),
-        None => Vec::new(),
-    };
-    let mut labels: Vec<&mut [u8]> = match out.labels.as_deref_mut() {
-        Some(labels) => labels[range.clone()].chunks_mut(TASK_POINTS).collect(),
-        None => Vec::new(),
-    };
-    rgb.resize_with(tasks, Default::default);
-    labels.resize_with(tasks, Default::default);
+    let mut rgb = task_runs(out.rgb.as_deref_mut(), range.clone(), tasks);
+    let mut labels = task_runs(out.labels.as_deref_mut(), range.clone(), tasks);
     block
         .par_chunks(stride * TASK_POINTS)
         .zip(out.xyz[range].par_chunks_mut(TASK_POINTS))
