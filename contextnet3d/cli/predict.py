@@ -25,7 +25,8 @@ def register(commands: Any) -> None:
     p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="scene files or S3DIS room folders")
     p.add_argument("--out", required=True, type=Path, help="the output folder")
     p.add_argument("--stride", type=float, default=0.5, help="metres between block origins (default 0.5)")
-    p.add_argument("--block-size", type=float, default=1.0, help="block side in metres (default 1.0, as trained)")
+    p.add_argument("--block-size", type=float, default=None,
+                   help="block side in metres (default: the training blocks', as the checkpoint records)")  # fmt: skip
     p.add_argument("--batch-size", type=int, default=16, help="passes per forward call (default 16)")
     p.add_argument("--color-by", choices=["prediction", "truth", "error"], default="prediction",
                    help="colour of the PLY's points (truth and error need labelled input)")  # fmt: skip
@@ -33,8 +34,9 @@ def register(commands: Any) -> None:
     p.add_argument("--tile-size", type=float, default=None,
                    help="label tile by tile, tiles of this side in metres (scans larger than memory)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the blocks' shuffles")
-    p.add_argument("--features", choices=["pointnet", "centered"], default="pointnet",
-                   help="block centring the network was trained with (prepare s3dis --features)")  # fmt: skip
+    p.add_argument("--features", choices=["pointnet", "centered"], default=None,
+                   help="block centring the network was trained with (prepare s3dis --features); default: what "
+                   "the checkpoint records, pointnet for older checkpoints that do not")  # fmt: skip
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bars or per-input lines")
     p.set_defaults(run=run_predict)
 

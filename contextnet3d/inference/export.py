@@ -62,6 +62,10 @@ def export_model(predictor: Predictor, out: str | os.PathLike[str], fmt: ExportF
         "output": "logits",
         "output_shape": ["batch", predictor.num_point, predictor.num_classes],
         "class_names": predictor.class_names,
+        # How each block's points were cut and centred in training: a deployment
+        # must build its passes in the same frame (None: the checkpoint predates it).
+        "block_features": predictor.features,
+        "block_size": predictor.block_size,
     }
     out.parent.mkdir(parents=True, exist_ok=True)
     with torch.inference_mode(False), torch.no_grad():

@@ -121,8 +121,8 @@ def label_files(
     Returns:
         Each input's summary, in input order.
     """
-    options = options or PredictOptions(progress=progress)
     predictor = checkpoint if isinstance(checkpoint, Predictor) else Predictor.from_checkpoint(checkpoint, device)
+    options = (options or PredictOptions(progress=progress)).for_predictor(predictor)
     out_dir = Path(out_dir)
     paths = [Path(p) for p in inputs]
     stems = [output_stem(out_dir, p) for p in paths]

@@ -48,6 +48,9 @@ class Predictor:
         device: where the model runs.
         source: the checkpoint file it came from (for messages).
         record: the checkpoint's model record as written.
+        features: ``pointnet`` or ``centered``: how the training blocks were
+            centred, or None where the checkpoint does not say (older ones).
+        block_size: the training blocks' side in metres, or None likewise.
     """
 
     model: nn.Module
@@ -57,6 +60,8 @@ class Predictor:
     device: torch.device
     source: str
     record: dict[str, Any]
+    features: str | None = None
+    block_size: float | None = None
 
     @property
     def num_classes(self) -> int:
@@ -109,6 +114,8 @@ class Predictor:
             device=device,
             source=source,
             record=dict(record),
+            features=record.get("features"),
+            block_size=None if record.get("block_size") is None else float(record["block_size"]),
         )
 
     @classmethod
@@ -120,6 +127,8 @@ class Predictor:
         num_point: int,
         class_names: list[str],
         device: str | torch.device = "cpu",
+        features: str | None = None,
+        block_size: float | None = None,
     ) -> Predictor:
         """Wraps an in-memory network (tests, notebooks) with its input contract.
 
@@ -129,13 +138,14 @@ class Predictor:
             num_point: points per pass (a power of two).
             class_names: the output classes.
             device: where to run it.
+            features, block_size: the training blocks' frame, when known.
         """
         if channels not in S3DIS_CHANNELS:
             raise ValueError(f"channels must be one of {list(S3DIS_CHANNELS)}, got {channels!r}")
         device = resolve_device(device)
         model.to(device).eval()
         record = {"task": "semseg", "channels": channels, "num_points": num_point, "class_names": class_names}
-        return cls(model, channels, num_point, list(class_names), device, "<in-memory model>", record)
+        return cls(model, channels, num_point, list(class_names), device, "<in-memory model>", record, features, block_size)
 
     def check_input(self, name: str, *, has_colour: bool) -> None:
         """Refuses an input without what the network needs.

@@ -4,6 +4,7 @@ batched, and the softmax probabilities averaged per original point."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -14,7 +15,13 @@ import torch
 from contextnet3d import _native
 from contextnet3d.inference.cover import CoverOptions, cover_scene
 from contextnet3d.inference.features import Features, pass_batch
-from contextnet3d.inference.predictor import Predictor
+from contextnet3d.inference.predictor import CheckpointMismatch, Predictor
+
+
+#: The frame of checkpoints that do not record theirs (written before it was):
+#: PointNet's centring and its 1 m blocks, what inference always assumed then.
+UNRECORDED_FEATURES: Features = "pointnet"
+UNRECORDED_BLOCK_SIZE = 1.0
 
 
 @dataclass(frozen=True)
@@ -22,32 +29,55 @@ class PredictOptions:
     """How a scene is covered and fed to the network.
 
     Attributes:
-        block_size: block side in metres (the training blocks': 1.0).
+        block_size: block side in metres; None: the training blocks' side as the
+            checkpoint records it (1.0 where it does not).
         stride: distance between block origins (0.5: about four blocks see each point).
         batch_size: passes per forward call.
         seed: seeds each block's shuffle, so a run can be repeated exactly.
         features: ``pointnet`` or ``centered``, as the training blocks were
-            prepared (``contextnet3d prepare s3dis --features``; default pointnet).
+            prepared (``contextnet3d prepare s3dis --features``); None: what the
+            checkpoint records (pointnet where it does not).
         probabilities: also return the (N, classes) averaged probabilities.
         progress: a tqdm bar over the batches.
     """
 
-    block_size: float = 1.0
+    block_size: float | None = None
     stride: float = 0.5
     batch_size: int = 16
     seed: int = 0
-    features: Features = "pointnet"
+    features: Features | None = None
     probabilities: bool = True
     progress: bool = False
 
     def __post_init__(self) -> None:
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
-        if self.features not in ("pointnet", "centered"):
+        if self.features not in (None, "pointnet", "centered"):
             raise ValueError(f"features must be 'pointnet' or 'centered', got {self.features!r}")
 
+    def for_predictor(self, predictor: Predictor) -> PredictOptions:
+        """These options with the block frame filled in from what the checkpoint
+        records: a network sees blocks cut and centred as in training, or not at all.
+
+        Raises:
+            CheckpointMismatch: a ``features`` or ``block_size`` given that
+                differs from the checkpoint's, naming both.
+        """
+        frame: dict[str, Any] = {}
+        for name, default in (("features", UNRECORDED_FEATURES), ("block_size", UNRECORDED_BLOCK_SIZE)):
+            given, recorded = getattr(self, name), getattr(predictor, name)
+            if given is not None and recorded is not None and given != recorded:
+                flag = "--" + name.replace("_", "-")
+                raise CheckpointMismatch(
+                    f"{flag} {given} asked for, but the network of {predictor.source} was trained on blocks "
+                    f"with {name} {recorded}; leave {flag} out to use the checkpoint's"
+                )
+            frame[name] = given if given is not None else recorded if recorded is not None else default
+        return dataclasses.replace(self, **frame)
+
     def cover(self, num_point: int) -> CoverOptions:
-        return CoverOptions(block_size=self.block_size, stride=self.stride, num_point=num_point, seed=self.seed)
+        block_size = UNRECORDED_BLOCK_SIZE if self.block_size is None else self.block_size
+        return CoverOptions(block_size=block_size, stride=self.stride, num_point=num_point, seed=self.seed)
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,6 +189,7 @@ def accumulate_probabilities(
     """
     from tqdm.auto import tqdm
 
+    options = options.for_predictor(predictor)
     cover = cover_scene(arrays.xy64, grid_maxima, options.cover(predictor.num_point), core=core)
     n_points, n_classes = len(arrays.xyz), predictor.num_classes
     sums = np.zeros((n_points, n_classes), dtype=np.float64)
@@ -197,7 +228,7 @@ def predict_scene(predictor: Predictor, scene: Any, options: PredictOptions | No
     Raises:
         CheckpointMismatch: the scene lacks colour the network needs.
     """
-    options = options or PredictOptions()
+    options = (options or PredictOptions()).for_predictor(predictor)
     arrays = scene_arrays(scene)
     predictor.check_input(arrays.name, has_colour=arrays.rgb is not None)
     if len(arrays.xyz) == 0:

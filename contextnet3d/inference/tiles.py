@@ -191,6 +191,7 @@ def predict_tiled(
         CheckpointMismatch: the scene lacks colour the network needs.
     """
     predictor.check_input(source.name, has_colour=source.has_colour)
+    options = options.for_predictor(predictor)
     lo, hi, count = bounds if bounds is not None else scene_bounds(source, chunk_points)
     if len(labels_out) != count:
         raise ValueError(f"labels_out holds {len(labels_out)} entries for {count} points of {source.name}")

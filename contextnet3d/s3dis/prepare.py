@@ -285,6 +285,28 @@ def read_shard(path: str | os.PathLike[str], *, verify: bool = True) -> Blocks:
     )  # fmt: skip
 
 
+def prepared_block_options(out: str | os.PathLike[str]) -> BlockOptions:
+    """The block parameters a prepared folder was made with, as its shards record
+    them (every shard of a folder has the same: a rerun with others is refused).
+
+    Raises:
+        DataFormatError: no manifest, no shards, or a shard without the parameters.
+    """
+    out = Path(out)
+    manifest = load_manifest(out)
+    if manifest.height == 0:
+        raise DataFormatError(f"{out / MANIFEST} lists no blocks; prepare the data again")
+    shard = out / manifest["shard"][0]
+    _, meta = read_container(shard, "blocks")
+    recorded = dict(meta)
+    names = [f.name for f in dataclasses.fields(BlockOptions)]
+    missing = sorted(set(names) - set(recorded))
+    if missing:
+        raise DataFormatError(f"{shard} does not record its block parameters {missing}; prepare the data again")
+    numbers = {"block_size": float, "stride": float, "num_point": int, "min_points": int, "seed": int}
+    return BlockOptions(**{name: numbers.get(name, str)(recorded[name]) for name in names})  # type: ignore[arg-type]
+
+
 def load_manifest(out: str | os.PathLike[str]) -> pl.DataFrame:
     """``out/manifest.parquet`` as a polars DataFrame."""
     return pl.read_parquet(Path(out) / MANIFEST)

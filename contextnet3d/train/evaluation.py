@@ -124,8 +124,9 @@ def score_whole_rooms(
         )
     d = task.config.data
     predictor = Predictor.from_model(
-        model, channels=d.channels, num_point=d.num_points, class_names=task.class_names, device=device
-    )
+        model, channels=d.channels, num_point=d.num_points, class_names=task.class_names, device=device,
+        **task.block_frame,
+    )  # fmt: skip
     options = PredictOptions(stride=stride, batch_size=batch_size, seed=seed, probabilities=False)
     was_training = model.training
     metric = ConfusionMatrix(len(task.class_names))

@@ -9,6 +9,7 @@ A batch is the default collation of the samples of ``contextnet3d.transforms``:
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from pathlib import Path
@@ -314,8 +315,20 @@ class SemanticSegmentation(Task):
     def summarize(self, metric: ConfusionMatrix) -> dict[str, Any]:
         return _confusion_summary(metric, self.class_names)
 
+    @functools.cached_property
+    def block_frame(self) -> dict[str, Any]:
+        """How the training blocks were cut and centred (``block_size``, and
+        ``features``: ``pointnet`` or ``centered``), which inference must repeat:
+        the prepared folder's recorded parameters for grid blocks, the random
+        sampler's for random blocks."""
+        from contextnet3d.blocks import BlockOptions
+        from contextnet3d.s3dis.prepare import prepared_block_options
+
+        options = BlockOptions() if self.config.data.blocks == "random" else prepared_block_options(self.data_dir)
+        return {"features": options.features, "block_size": options.block_size}
+
     def model_record(self) -> dict[str, Any]:
-        return {**super().model_record(), "channels": self.config.data.channels}
+        return {**super().model_record(), "channels": self.config.data.channels, **self.block_frame}
 
 
 TASK_CLASSES: dict[str, type[Task]] = {
