@@ -34,6 +34,10 @@ def register(commands: Any) -> None:
     p.add_argument("--tile-size", type=float, default=None,
                    help="label tile by tile, tiles of this side in metres (scans larger than memory)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the blocks' shuffles")
+    p.add_argument("--label-map", metavar="MAP", default=None,
+                   help="score scan files' labels (LAS classification, a PLY label property) against the "
+                   "network's classes: 'identity' when they are its class numbers, or a JSON/YAML file "
+                   "{code: class name}; without it only S3DIS rooms are scored")  # fmt: skip
     p.add_argument("--features", choices=["pointnet", "centered"], default=None,
                    help="block centring the network was trained with (prepare s3dis --features); default: what "
                    "the checkpoint records, pointnet for older checkpoints that do not")  # fmt: skip
@@ -54,7 +58,8 @@ def run_predict(args: argparse.Namespace) -> int:
         )  # fmt: skip
         label_files(
             args.checkpoint, args.inputs, args.out, options=options, color_by=args.color_by, device=args.device,
-            tile_size=args.tile_size, progress=progress, report=None if args.quiet else print,
+            tile_size=args.tile_size, label_map=args.label_map, progress=progress,
+            report=None if args.quiet else print,
         )  # fmt: skip
     except KeyboardInterrupt:
         print("interrupted; rerun the same command to continue (finished inputs are skipped)", file=sys.stderr)

@@ -16,6 +16,7 @@ from contextnet3d.inference import outputs
 from contextnet3d.inference.predictor import Predictor
 from contextnet3d.inference.scene import PredictOptions, SceneArrays, predict_scene, scene_arrays
 from contextnet3d.inference.tiles import ArraySource, Chunk, ChunkSource, predict_tiled, scene_bounds
+from contextnet3d.inference.truth import LabelMap, truth_rule
 from contextnet3d.io import write_atomically
 from contextnet3d.s3dis import load_room, read_room_file
 from contextnet3d.scenes import SceneReader, read_scene, write_las_with_labels
@@ -70,6 +71,31 @@ def read_input(path: str | os.PathLike[str]) -> InputScene:
     return InputScene(path, scene_arrays(scene, str(path)), np.asarray(scene.offset, np.float64))
 
 
+def is_room_input(path: Path) -> bool:
+    """An S3DIS room: a folder with ``Annotations/`` or a collected ``.room`` file."""
+    return path.suffix == ".room" or (path.is_dir() and (path / "Annotations").is_dir())
+
+
+def input_truth(
+    path: Path, labels: npt.ArrayLike | None, class_names: list[str], label_map: LabelMap | None
+) -> tuple[npt.NDArray[np.int64] | None, str | None]:
+    """``(truth, note)`` of an input's labels (:func:`contextnet3d.inference.truth.truth_rule`):
+    the network's class per point (-1: not scored), or None; the note is None
+    for an input without labels."""
+    if labels is None:
+        return None, None
+    rule, note = truth_rule(is_room_input(path), class_names, label_map)
+    return (None if rule is None else rule.apply(labels)), note
+
+
+def check_color_by(path: Path, color_by: str, truth_available: bool, note: str | None) -> None:
+    if color_by != "prediction" and not truth_available:
+        raise ValueError(
+            f"{path}: --color-by {color_by} needs ground truth in the network's classes; "
+            + (note or "the input has no labels")
+        )
+
+
 def output_stem(out_dir: Path, path: Path) -> Path:
     """``OUT/<name>``: the input's name without its suffix; an S3DIS room
     (folder or ``.room``) inside ``Area_N`` is ``Area_N_<room>``, since every
@@ -84,9 +110,10 @@ def output_stem(out_dir: Path, path: Path) -> Path:
     return out_dir / name
 
 
-def _run_record(predictor: Predictor, options: PredictOptions, color_by: str) -> dict[str, Any]:
+def _run_record(predictor: Predictor, options: PredictOptions, color_by: str, label_map: LabelMap | None) -> dict[str, Any]:
     record = {k: v for k, v in asdict(options).items() if k not in ("progress", "probabilities", "batch_size")}
-    return {"checkpoint": predictor.source, "color_by": color_by, **record}
+    label_source = None if label_map is None else label_map.source
+    return {"checkpoint": predictor.source, "color_by": color_by, "label_map": label_source, **record}
 
 
 def label_files(
@@ -98,6 +125,7 @@ def label_files(
     color_by: outputs.ColorBy = "prediction",
     device: str = "auto",
     tile_size: float | None = None,
+    label_map: LabelMap | str | os.PathLike[str] | None = None,
     progress: bool = False,
     report: Any = None,
 ) -> list[dict[str, Any]]:
@@ -115,6 +143,9 @@ def label_files(
         device: ``auto``, ``cpu``, ``cuda``, ``cuda:K``.
         tile_size: label tile by tile with tiles of this side in metres
             (scans larger than memory); None labels each input whole.
+        label_map: how scan files' labels map to the network's classes
+            (:class:`contextnet3d.inference.truth.LabelMap`, ``identity`` or a map
+            file); without one only S3DIS rooms are scored.
         progress: tqdm bars.
         report: called with one line per input (e.g. ``print``), or None.
 
@@ -123,6 +154,8 @@ def label_files(
     """
     predictor = checkpoint if isinstance(checkpoint, Predictor) else Predictor.from_checkpoint(checkpoint, device)
     options = (options or PredictOptions(progress=progress)).for_predictor(predictor)
+    if not isinstance(label_map, LabelMap):
+        label_map = LabelMap.from_option(label_map, predictor.class_names)
     out_dir = Path(out_dir)
     paths = [Path(p) for p in inputs]
     stems = [output_stem(out_dir, p) for p in paths]
@@ -134,7 +167,7 @@ def label_files(
         if not path.exists():
             raise FileNotFoundError(f"input {path} not found")
     out_dir.mkdir(parents=True, exist_ok=True)
-    run = _run_record(predictor, options, color_by)
+    run = _run_record(predictor, options, color_by, label_map)
     summaries = []
     for path, stem in zip(paths, stems):
         summary_path = stem.with_name(stem.name + ".summary.json")
@@ -144,7 +177,9 @@ def label_files(
             if report:
                 report(f"{path}: already labelled in {summary_path}, skipped")
             continue
-        summary = label_one(predictor, path, stem, options, color_by=color_by, tile_size=tile_size, run=run)
+        summary = label_one(
+            predictor, path, stem, options, color_by=color_by, tile_size=tile_size, run=run, label_map=label_map
+        )  # fmt: skip
         summaries.append(summary)
         if report:
             scores = summary.get("scores")
@@ -162,14 +197,16 @@ def label_one(
     color_by: outputs.ColorBy,
     tile_size: float | None,
     run: dict[str, Any],
+    label_map: LabelMap | None = None,
 ) -> dict[str, Any]:
     """Labels one input and writes its outputs (summary last)."""
     if tile_size is not None:
-        return label_file_tiled(predictor, path, stem, options, color_by=color_by, tile_size=tile_size, run=run)
+        return label_file_tiled(
+            predictor, path, stem, options, color_by=color_by, tile_size=tile_size, run=run, label_map=label_map
+        )  # fmt: skip
     scene = read_input(path)
-    truth = scene.arrays.labels
-    if color_by != "prediction" and not outputs.labels_in_space(truth, predictor.num_classes):
-        raise ValueError(f"{path}: --color-by {color_by} needs ground-truth labels in the network's classes; it has none")
+    truth, note = input_truth(path, scene.arrays.labels, predictor.class_names, label_map)
+    check_color_by(path, color_by, truth is not None, note)
     predictor.check_input(str(path), has_colour=scene.arrays.rgb is not None)
     prediction = predict_scene(predictor, scene.arrays, options)
     labels = prediction.labels
@@ -182,7 +219,7 @@ def label_one(
         "run": run,
         "blocks": prediction.num_blocks,
         "passes": prediction.num_passes,
-        **outputs.summarize(labels, truth, predictor.class_names),
+        **outputs.summarize(labels, truth, predictor.class_names, truth_note=note),
     }
     outputs.write_summary(stem.with_name(stem.name + ".summary.json"), summary)
     return summary
@@ -209,15 +246,18 @@ class SceneReaderSource:
     Args:
         path: the scan.
         chunk_points: the points of every chunk read, whatever a caller asks.
+        truth: the map from the file's label codes to the network's classes;
+            None: the labels are not ground truth (the chunks carry none).
     """
 
-    def __init__(self, path: Path, chunk_points: int = READ_CHUNK_POINTS) -> None:
-        self.path, self.name, self.chunk_points = path, str(path), chunk_points
+    def __init__(self, path: Path, chunk_points: int = READ_CHUNK_POINTS, truth: LabelMap | None = None) -> None:
+        self.path, self.name, self.chunk_points, self.truth = path, str(path), chunk_points, truth
         with SceneReader(path) as reader:
             self.points = len(reader)
             first = reader.read_chunk(chunk_points)
         self.has_colour = first is not None and first.rgb is not None
-        self.has_labels = first is not None and first.labels is not None
+        self.file_has_labels = first is not None and first.labels is not None
+        self.has_labels = self.file_has_labels and truth is not None
 
     def chunks(self, max_points: int) -> Iterator[Chunk]:
         # ``max_points`` is ignored: the reader's decisions follow its first
@@ -225,20 +265,22 @@ class SceneReaderSource:
         del max_points
         with SceneReader(self.path) as reader:
             for chunk in reader.chunks(self.chunk_points):
-                yield Chunk(
-                    chunk.xyz,
-                    chunk.rgb,
-                    None if chunk.labels is None else chunk.labels.astype(np.int64),
-                )
+                truth = None if chunk.labels is None or self.truth is None else self.truth.apply(chunk.labels)
+                yield Chunk(chunk.xyz, chunk.rgb, truth)
 
 
-def open_source(path: Path) -> ChunkSource:
-    """The input as a chunk source: a scan file streamed by ``SceneReader``; an
-    S3DIS room (folder or ``.room``) read whole and served in chunks."""
+def open_source(path: Path, class_names: list[str], label_map: LabelMap | None) -> tuple[ChunkSource, str | None]:
+    """The input as a chunk source whose labels are ground truth in the network's
+    classes (:func:`input_truth`), and the truth's note: a scan file streamed by
+    ``SceneReader``; an S3DIS room (folder or ``.room``) read whole and served in
+    chunks."""
     if path.is_file() and path.suffix != ".room":
-        return SceneReaderSource(path)
+        rule, note = truth_rule(False, class_names, label_map)
+        source = SceneReaderSource(path, truth=rule)
+        return source, note if source.file_has_labels else None
     scene = read_input(path)
-    return ArraySource(scene.original_xyz(), scene.arrays.rgb, scene.arrays.labels, str(path))
+    truth, note = input_truth(path, scene.arrays.labels, class_names, label_map)
+    return ArraySource(scene.original_xyz(), scene.arrays.rgb, truth, str(path)), note
 
 
 def label_file_tiled(
@@ -253,18 +295,23 @@ def label_file_tiled(
     chunk_points: int = 1 << 20,
     source: ChunkSource | None = None,
     las_copy: bool = True,
+    label_map: LabelMap | None = None,
 ) -> dict[str, Any]:
     """:func:`label_one` tile by tile: memory bounded by a tile and a chunk; the
     labels go straight into the memory-mapped ``labels.npy``.
 
     Args:
         source: the input's chunks when the caller streams it itself (default:
-            :func:`open_source`).
+            :func:`open_source`); its labels are taken as ground truth in the
+            network's classes.
         las_copy: write the labelled copy of LAS/LAZ input.
+        label_map: the map of scan files' labels (see :func:`label_files`).
     """
-    source = source if source is not None else open_source(path)
-    if color_by != "prediction" and not source.has_labels:
-        raise ValueError(f"{path}: --color-by {color_by} needs ground-truth labels in the network's classes; it has none")
+    if source is None:
+        source, note = open_source(path, predictor.class_names, label_map)
+    else:
+        note = "the source's labels" if source.has_labels else None
+    check_color_by(path, color_by, source.has_labels, note)
     predictor.check_input(str(path), has_colour=source.has_colour)
     bounds = scene_bounds(source, chunk_points)
     count = bounds[2]
@@ -284,11 +331,9 @@ def label_file_tiled(
             "blocks": result.blocks,
             "passes": result.passes,
             **outputs.summary_from_counts(
-                count, result.predicted_counts, result.confusion, predictor.class_names, has_truth=source.has_labels
+                count, result.predicted_counts, result.confusion, predictor.class_names, truth_note=note
             ),
         }
-        if color_by != "prediction" and summary.get("scores") is None:
-            raise ValueError(f"{path}: --color-by {color_by} needs every label in the network's classes")
 
         def ply_chunks() -> Any:
             start = 0

@@ -6,8 +6,10 @@
 - ``<name>.las`` / ``<name>.laz`` (LAS/LAZ input only): the input with its
   classification set to the predicted class, every other attribute kept;
 - ``<name>.labels.npy``: int64 (N,) predicted classes in the input's point order;
-- ``<name>.summary.json``: per-class counts and, when the input carries labels in
-  the network's label space, OA / mIoU / mean class accuracy / per-class IoU.
+- ``<name>.summary.json``: per-class counts and, when the input's labels are
+  ground truth in the network's classes (an S3DIS room's, or a scan's through
+  ``--label-map``: ``contextnet3d.inference.truth``), OA / mIoU / mean class
+  accuracy / per-class IoU over the points that have it.
 
 ``summary.json`` is written last: an input whose summary exists (for the same
 checkpoint and options) is complete, and a rerun skips it.
@@ -52,15 +54,17 @@ def palette(num_classes: int) -> npt.NDArray[np.uint8]:
     return (np.array(hues) * 255).round().astype(np.uint8)
 
 
-def labels_in_space(truth: npt.NDArray[np.int64] | None, num_classes: int) -> bool:
-    """Whether ground truth can be scored against the network's classes."""
-    return truth is not None and len(truth) > 0 and int(truth.min()) >= 0 and int(truth.max()) < num_classes
+def has_truth(truth: npt.NDArray[np.int64] | None) -> bool:
+    """Whether any point has ground truth in the network's classes (truth is the
+    class, or ``contextnet3d.inference.truth.UNSCORED``: see that module)."""
+    return truth is not None and len(truth) > 0 and bool((truth >= 0).any())
 
 
 def colours(
     predicted: npt.NDArray[np.int64], truth: npt.NDArray[np.int64] | None, num_classes: int, color_by: ColorBy
 ) -> npt.NDArray[np.uint8]:
-    """Per-point colours (N, 3) for the PLY.
+    """Per-point colours (N, 3) for the PLY; points without truth are black in
+    ``truth`` and ``error``.
 
     Raises:
         ValueError: ``truth`` or ``error`` asked for an input without usable labels.
@@ -68,17 +72,19 @@ def colours(
     table = palette(num_classes)
     if color_by == "prediction":
         return table[predicted]
-    if not labels_in_space(truth, num_classes):
+    if truth is None:
         raise ValueError(f"--color-by {color_by} needs ground-truth labels in the network's {num_classes} classes")
-    assert truth is not None
+    known = truth >= 0
+    out = np.empty((len(predicted), 3), np.uint8)
+    out[:] = UNKNOWN
     if color_by == "truth":
-        return table[truth]
-    if color_by == "error":
-        out = np.empty((len(predicted), 3), np.uint8)
-        out[:] = WRONG
-        out[predicted == truth] = CORRECT
-        return out
-    raise ValueError(f"color_by must be prediction, truth or error, got {color_by!r}")
+        out[known] = table[truth[known]]
+    elif color_by == "error":
+        out[known] = WRONG
+        out[known & (predicted == truth)] = CORRECT
+    else:
+        raise ValueError(f"color_by must be prediction, truth or error, got {color_by!r}")
+    return out
 
 
 _VERTEX = np.dtype(
@@ -130,22 +136,32 @@ def write_labels(path: Path, labels: npt.NDArray[np.int64]) -> None:
 
 
 def summarize(
-    predicted: npt.NDArray[np.int64], truth: npt.NDArray[np.int64] | None, class_names: list[str]
+    predicted: npt.NDArray[np.int64],
+    truth: npt.NDArray[np.int64] | None,
+    class_names: list[str],
+    *,
+    truth_note: str | None = None,
 ) -> dict[str, Any]:
-    """Per-class counts of the prediction and, with usable ground truth, its scores.
+    """Per-class counts of the prediction and, with ground truth, its scores over
+    the points that have it.
 
     Args:
         predicted: (N,) predicted classes.
-        truth: (N,) ground truth, or None.
+        truth: (N,) the network's class of each point, ``-1`` where not scored;
+            None without ground truth.
         class_names: the network's classes.
+        truth_note: where the truth came from, or why the input's labels were
+            not scored (recorded in the summary).
     """
     k = len(class_names)
     confusion = None
-    if labels_in_space(truth, k):
+    if truth is not None:
         confusion = ConfusionMatrix(k)
-        confusion.update(predicted, truth)
+        if has_truth(truth):
+            known = truth >= 0
+            confusion.update(predicted[known], truth[known])
     counts = np.bincount(predicted, minlength=k)[:k]
-    return summary_from_counts(len(predicted), counts, confusion, class_names, has_truth=truth is not None)
+    return summary_from_counts(len(predicted), counts, confusion, class_names, truth_note=truth_note)
 
 
 def summary_from_counts(
@@ -154,32 +170,35 @@ def summary_from_counts(
     confusion: ConfusionMatrix | None,
     class_names: list[str],
     *,
-    has_truth: bool,
+    truth_note: str | None = None,
 ) -> dict[str, Any]:
     """:func:`summarize` from counts already pooled (a tiled run's).
 
     Args:
         points: points labelled.
         predicted_counts: (classes,) points per predicted class.
-        confusion: counts against the ground truth of every point, or None.
+        confusion: counts against the ground truth of the scored points, or None.
         class_names: the network's classes.
-        has_truth: the input carried labels (scored or not).
+        truth_note: where the truth came from, or why there are no scores.
     """
     out: dict[str, Any] = {
         "points": int(points),
         "predicted_counts": {name: int(c) for name, c in zip(class_names, predicted_counts)},
     }
-    if confusion is not None and int(confusion.matrix.sum()) == points:
+    scored = 0 if confusion is None else int(confusion.matrix.sum())
+    if confusion is not None and scored > 0:
         out["scores"] = {
+            "scored_points": scored,
+            "truth": truth_note,
             "overall_accuracy": json_number(confusion.overall_accuracy),
             "miou": json_number(confusion.miou),
             "mean_class_accuracy": json_number(confusion.mean_class_accuracy),
             "per_class_iou": {name: json_number(v) for name, v in zip(class_names, confusion.iou)},
             "confusion": confusion.matrix.tolist(),
         }
-    elif has_truth:
+    elif truth_note is not None:
         out["scores"] = None
-        out["scores_skipped"] = f"the input's labels are not all in the network's {len(class_names)} classes"
+        out["scores_skipped"] = truth_note if confusion is None else f"no point's label maps to a class ({truth_note})"
     return out
 
 

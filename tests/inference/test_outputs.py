@@ -30,9 +30,16 @@ def test_summary_scores_match_a_hand_counted_confusion() -> None:
     assert scores["mean_class_accuracy"] == pytest.approx((1 / 2 + 2 / 3 + 1) / 3)
 
 
-def test_labels_outside_the_networks_classes_are_counted_but_not_scored() -> None:
-    summary = summarize(np.array([0, 1]), np.array([0, 7]), ["a", "b"])
-    assert summary["scores"] is None and "not all in" in summary["scores_skipped"]
+def test_points_without_truth_are_counted_but_left_out_of_the_scores() -> None:
+    summary = summarize(np.array([0, 1, 1]), np.array([0, -1, 0]), ["a", "b"], truth_note="a map")
+    assert summary["predicted_counts"] == {"a": 1, "b": 2}
+    scores = summary["scores"]
+    assert scores["scored_points"] == 2 and scores["truth"] == "a map"
+    assert scores["confusion"] == [[1, 1], [0, 0]]
+    skipped = summarize(np.array([0, 1]), np.array([-1, -1]), ["a", "b"], truth_note="a map")
+    assert skipped["scores"] is None and "no point's label maps" in skipped["scores_skipped"]
+    unmapped = summarize(np.array([0, 1]), None, ["a", "b"], truth_note="not the network's classes")
+    assert unmapped["scores"] is None and unmapped["scores_skipped"] == "not the network's classes"
     assert "scores" not in summarize(np.array([0, 1]), None, ["a", "b"])
 
 
@@ -42,6 +49,8 @@ def test_error_colours_mark_wrong_points() -> None:
     assert colours(np.array([4]), None, 13, "prediction").tolist() == [palette(13)[4].tolist()]
     with pytest.raises(ValueError, match="needs ground-truth"):
         colours(np.array([0]), None, 13, "truth")
+    # A point without truth (-1) is black whatever was predicted.
+    assert colours(np.array([3, 3]), np.array([-1, 3]), 13, "truth").tolist() == [[0, 0, 0], palette(13)[3].tolist()]
 
 
 def test_the_ply_reads_back_in_plyfile_with_float64_coordinates(tmp_path: Path) -> None:

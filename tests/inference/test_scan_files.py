@@ -126,18 +126,63 @@ def test_a_coloured_las_is_labelled_point_for_point_and_written_back_with_everyt
     predictor, step = probe("xyzrgb", float(las.z.max() - las.z.min()))
     out = tmp_path / "out"
     summary = label_files(
-        predictor, [source], out, options=PredictOptions(batch_size=16), tile_size=2.0 if tiled else None
-    )[0]
+        predictor, [source], out, options=PredictOptions(batch_size=16), tile_size=2.0 if tiled else None,
+        label_map="identity",
+    )[0]  # fmt: skip
     labels = np.load(out / "survey.labels.npy")
     z = np.asarray(las.z, np.float64)
     check_labels_follow_the_points(labels, z, step)
     xyz = np.stack([las.x, las.y, las.z], axis=1).astype(np.float64)
     check_ply_holds_the_input_points(out / "survey.ply", xyz, labels)
     check_las_copy(source, out / "survey.las", labels)
-    # The file's classification is its ground truth: scored on every point.
-    assert summary["points"] == len(las) and summary["scores"] is not None
+    # The file's classification holds class numbers here (identity map): scored on every point.
+    assert summary["points"] == len(las) and summary["scores"]["scored_points"] == len(las)
     truth = np.asarray(las.classification, np.int64)
     assert summary["scores"]["overall_accuracy"] == pytest.approx(float(np.mean(labels == truth)))
+
+
+@pytest.mark.parametrize("tiled", [False, True], ids=["whole", "tiled"])
+def test_a_las_classification_is_scored_only_through_a_label_map(tmp_path: Path, tiled: bool) -> None:
+    import json
+
+    source = tmp_path / "survey.las"
+    las = write_las(source, colour=True, n=2500, seed=7)
+    predictor, _ = probe("xyzrgb", float(las.z.max() - las.z.min()))
+    tile_size = 2.0 if tiled else None
+    # ASPRS codes are not S3DIS classes: counted, never scored as if they were.
+    plain = label_files(predictor, [source], tmp_path / "plain", tile_size=tile_size)[0]
+    assert plain["scores"] is None and "--label-map" in plain["scores_skipped"]
+    # A map by class name; codes it leaves out are not scored.
+    mapping = {2: "floor", 6: "wall", 9: "chair"}
+    (tmp_path / "map.json").write_text(json.dumps({str(code): name for code, name in mapping.items()}))
+    mapped = label_files(predictor, [source], tmp_path / "mapped", tile_size=tile_size, label_map=tmp_path / "map.json")[0]
+    labels = np.load(tmp_path / "mapped" / "survey.labels.npy")
+    codes = np.asarray(las.classification, np.int64)
+    truth = np.array([CLASSES.index(mapping[c]) if c in mapping else -1 for c in codes.tolist()])
+    known = truth >= 0
+    scores = mapped["scores"]
+    assert scores["scored_points"] == int(known.sum()) and 0 < known.sum() < len(las)
+    assert scores["overall_accuracy"] == pytest.approx(float(np.mean(labels[known] == truth[known])))
+    confusion = np.zeros((K, K), np.int64)
+    np.add.at(confusion, (truth[known], labels[known]), 1)
+    assert scores["confusion"] == confusion.tolist()
+    assert scores["truth"] == f"--label-map {tmp_path / 'map.json'}"
+
+
+def test_a_label_map_naming_a_class_the_network_lacks_is_refused(tmp_path: Path) -> None:
+    from contextnet3d.inference.truth import LabelMap
+
+    (tmp_path / "map.yaml").write_text("2: floor\n6: roof\n")
+    with pytest.raises(ValueError, match=r"map\.yaml: code 6 maps to 'roof'"):
+        LabelMap.read(tmp_path / "map.yaml", list(CLASSES))
+    (tmp_path / "bad.json").write_text('{"300": "floor"}')
+    with pytest.raises(ValueError, match=r"bad\.json: code '300' is not a label code"):
+        LabelMap.read(tmp_path / "bad.json", list(CLASSES))
+    (tmp_path / "list.json").write_text("[1, 2]")
+    with pytest.raises(ValueError, match=r"list\.json: expected a mapping"):
+        LabelMap.read(tmp_path / "list.json", list(CLASSES))
+    table = LabelMap.read(tmp_path / "map.yaml", ["floor", "roof"]).table
+    assert table[2] == 0 and table[6] == 1 and (np.delete(table, [2, 6]) == -1).all()
 
 
 def test_tiled_and_whole_runs_write_the_same_las_copy(tmp_path: Path) -> None:
@@ -216,7 +261,7 @@ def test_the_real_sample_scans_are_labelled_point_for_point(shared_data: Path, t
     block = extent / 15
     predictor, step = probe("xyz", float(np.ptp(original[:, 2])))
     options = PredictOptions(block_size=block, stride=block / 2, batch_size=64)
-    summary = label_files(predictor, [source], tmp_path / "out", options=options)[0]
+    summary = label_files(predictor, [source], tmp_path / "out", options=options, label_map="identity")[0]
     stem = tmp_path / "out" / source.stem
     labels = np.load(stem.with_name(stem.name + ".labels.npy"))
     check_labels_follow_the_points(labels, original[:, 2], step)
@@ -224,8 +269,11 @@ def test_the_real_sample_scans_are_labelled_point_for_point(shared_data: Path, t
     assert summary["points"] == len(scene)
     if source.suffix == ".las":
         check_las_copy(source, stem.with_name(stem.name + ".las"), labels)
+        # ASPRS codes: with the identity map those that are class numbers are scored.
         truth = np.asarray(laspy.read(source).classification, np.int64)
-        assert summary["scores"]["overall_accuracy"] == pytest.approx(float(np.mean(labels == truth)))
+        known = truth < K
+        assert summary["scores"]["scored_points"] == int(known.sum()) > 0
+        assert summary["scores"]["overall_accuracy"] == pytest.approx(float(np.mean(labels[known] == truth[known])))
 
 
 def test_the_command_line_labels_a_las_tile_by_tile_and_names_a_truncated_one(
