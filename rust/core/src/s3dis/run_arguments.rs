@@ -8,7 +8,7 @@ use std::path::Path;
 
 use crate::blocks::{BlockOptions, CHANNELS};
 use super::prepare::{self, RoomSource, SourceKind};
-use crate::scenes::{SceneFormat, SceneReader};
+use crate::scenes;
 use super::{inputs, store};
 use crate::error::{Error, Result};
 use crate::{memory, parallel};
@@ -188,8 +188,8 @@ pub fn check_out(raw: Option<&Path>, out: &Path) -> Result<()> {
 }
 
 /// Points of a room, from its input's size (raw), its cached header, or a
-/// scene file's header (LAS/LAZ and PLY say their count; the other formats
-/// are estimated from their size, as raw text).
+/// scene file's header ([`scenes::point_count`]: exact for LAS/LAZ, PLY,
+/// PCD and npy, estimated from its lines for text).
 fn points_of(source: &RoomSource) -> u64 {
     if source.is_cached() {
         return prepare::read_room_header(&source.path)
@@ -197,11 +197,9 @@ fn points_of(source: &RoomSource) -> u64 {
             .and_then(|h| h.array("label").map(|a| a.shape[0] as u64))
             .unwrap_or(0);
     }
-    if source.kind == SourceKind::SceneFile
-        && matches!(SceneFormat::of_path(&source.path), Some(SceneFormat::Las | SceneFormat::Laz | SceneFormat::Ply))
-    {
-        if let Ok(reader) = SceneReader::open(&source.path) {
-            return reader.len();
+    if source.kind == SourceKind::SceneFile {
+        if let Some(points) = scenes::point_count(&source.path) {
+            return points;
         }
     }
     inputs::fingerprint(source).map_or(0, |f| inputs::total_size(&f) / RAW_BYTES_PER_POINT)

@@ -300,6 +300,31 @@ pub(crate) fn checked_label(path: &Path, index: usize, value: f64) -> Result<u8>
     }
 }
 
+/// The first `limit` bytes of a file (fewer when it is shorter): what a
+/// header-only look needs, without reading a scan of gigabytes.
+pub(crate) fn read_head(path: &Path, limit: u64) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut head = Vec::new();
+    file.take(limit).read_to_end(&mut head).map_err(|e| Error::io(path, e))?;
+    Ok(head)
+}
+
+/// The points a scene file holds, before reading it (for the memory and disk
+/// estimates of a run): from the header where the format has one (LAS/LAZ,
+/// PLY, PCD, npy), estimated from the lines of its first 64 KiB for text;
+/// `None` for a folder or a file whose header cannot be read (the run's read
+/// then reports the file properly).
+pub fn point_count(path: &Path) -> Option<u64> {
+    match SceneFormat::of_path(path)? {
+        SceneFormat::Las | SceneFormat::Laz | SceneFormat::Ply => SceneReader::open(path).ok().map(|r| r.len() as u64),
+        SceneFormat::Npy => npy::point_count(path).ok(),
+        SceneFormat::Pcd => pcd::point_count(path).ok(),
+        SceneFormat::Text => text::estimated_point_count(path).ok(),
+        SceneFormat::S3disRoom => None,
+    }
+}
+
 /// The name of a scene read from `path`: the file's stem or folder's name.
 pub(crate) fn scene_name(path: &Path) -> String {
     let stem = if path.is_dir() { path.file_name() } else { path.file_stem() };
@@ -359,6 +384,38 @@ mod tests {
             bytes.extend_from_slice(&value.to_le_bytes());
         }
         bytes
+    }
+
+    #[test]
+    fn point_counts_come_from_the_headers_and_text_is_estimated_from_its_lines() {
+        // npy: the shape, whatever the data size (a binary npy is ~24 bytes a
+        // point, which a size-based guess at text's ~30 took for fewer).
+        let points: Vec<[f64; 3]> = (0..5000).map(|i| [i as f64, 0.5, 1.0]).collect();
+        assert_eq!(point_count(&temp_file("count.npy", &npy_f64(&points))), Some(5000));
+        // PCD: the POINTS line.
+        let mut pcd = b"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 700\nHEIGHT 1\nPOINTS 700\nDATA binary\n".to_vec();
+        pcd.extend(std::iter::repeat(0u8).take(700 * 12));
+        assert_eq!(point_count(&temp_file("count.pcd", &pcd)), Some(700));
+        // Text: exact when the file fits the sample, within 2 % past it
+        // (lines of varied length, a comment header).
+        let mut text = String::from("// x y z r g b\n");
+        let mut exact = 0u64;
+        while text.len() < 50_000 {
+            text.push_str(&format!("{:.3} 2.5 {:.4} 10 20 30\n", exact as f64 * 0.37, exact as f64 * 1.1));
+            exact += 1;
+        }
+        assert_eq!(point_count(&temp_file("short.txt", text.as_bytes())), Some(exact));
+        let mut long = String::from("// x y z r g b\n");
+        let mut lines = 0u64;
+        while long.len() < 3_000_000 {
+            // A survey's lines: coordinates of one magnitude, colours of 1-3 digits.
+            long.push_str(&format!("{:.3} {:.3} {:.3} {} 20 30\n", 500_000.0 + lines as f64 * 0.013, 7.25, (lines % 977) as f64 * 0.3, lines % 256));
+            lines += 1;
+        }
+        let estimate = point_count(&temp_file("long.txt", long.as_bytes())).unwrap();
+        assert!((estimate as f64 - lines as f64).abs() < 0.02 * lines as f64, "{estimate} for {lines}");
+        // A folder or an unreadable header: no count (the read reports it).
+        assert_eq!(point_count(&temp_file("bad.npy", b"not numpy")), None);
     }
 
     #[test]

@@ -81,6 +81,14 @@ fn header(path: &Path, bytes: &[u8]) -> Result<Header> {
     Ok(Header { width, little_endian, fortran_order, rows, columns, data_start: end })
 }
 
+/// The points (rows) the header announces, from the file's first bytes.
+pub fn point_count(path: &Path) -> Result<u64> {
+    // Version 1 headers are at most 65535 bytes after the 10-byte preamble;
+    // longer (version 2-3) ones are for arrays with thousands of fields.
+    let head = super::read_head(path, 10 + 65_535)?;
+    Ok(header(path, &head)?.rows as u64)
+}
+
 /// Reads the whole array as points in file order.
 pub fn read_points(path: &Path) -> Result<SceneChunk> {
     let size = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();

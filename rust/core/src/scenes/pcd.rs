@@ -163,6 +163,13 @@ fn picks(path: &Path, fields: &[Field]) -> Result<Picks> {
     Ok(Picks { xyz, packed, rgb, label })
 }
 
+/// The points the header's POINTS line announces, from the file's first 64 KiB
+/// (a PCD header is a dozen short lines).
+pub fn point_count(path: &Path) -> Result<u64> {
+    let head = super::read_head(path, 64 << 10)?;
+    Ok(parse_header(path, &head)?.points as u64)
+}
+
 /// Reads every point of a PCD file.
 pub fn read_points(path: &Path) -> Result<SceneChunk> {
     let size = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();

@@ -12,6 +12,31 @@ use crate::error::{Error, Result};
 use crate::memory;
 use crate::s3dis::parse;
 
+/// Bytes sampled from the start of a text file to estimate its point count.
+const SAMPLE_BYTES: u64 = 64 << 10;
+
+/// About how many points a text file holds: its size over the mean length of
+/// the point lines of its first 64 KiB (exact for a file that short). Lines
+/// of one file are of much the same length, so this is within a few percent.
+pub fn estimated_point_count(path: &Path) -> Result<u64> {
+    let size = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+    let head = super::read_head(path, SAMPLE_BYTES)?;
+    // Only whole lines: the sample's last line may be cut.
+    let whole = if (head.len() as u64) < size { memchr::memrchr(b'\n', &head).map_or(0, |k| k + 1) } else { head.len() };
+    let sample = &head[..whole];
+    let points = sample
+        .split(|&b| b == b'\n')
+        .filter(|line| {
+            let trimmed = line.trim_ascii();
+            !parse::is_empty_line(line) && !trimmed.starts_with(b"#") && !trimmed.starts_with(b"//")
+        })
+        .count() as u64;
+    if whole as u64 == size || points == 0 {
+        return Ok(points);
+    }
+    Ok((size as f64 * points as f64 / whole as f64).round() as u64)
+}
+
 /// Reads every point of a text file.
 pub fn read_points(path: &Path) -> Result<SceneChunk> {
     let size = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
