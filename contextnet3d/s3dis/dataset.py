@@ -12,7 +12,6 @@ worker does not reload a room for every block.
 from __future__ import annotations
 
 import os
-import re
 from collections import OrderedDict
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -37,13 +36,6 @@ OPEN_AT_ONCE = 8
 
 K = TypeVar("K")
 V = TypeVar("V")
-
-
-def _area_number(area: str) -> int:
-    match = re.fullmatch(r"Area_(\d+)", area)
-    if match is None:
-        raise DataFormatError(f"area {area!r} in the manifest is not named Area_N")
-    return int(match.group(1))
 
 
 def fold_areas(test_area: int, split: str) -> list[int]:
@@ -81,36 +73,72 @@ def _select_channels(channels: str) -> slice:
     return CHANNEL_SLICES[channels]
 
 
+#: The label of a point without one (``prepare scenes`` of an unlabelled scan):
+#: left out of the loss, the class counts and the scores.
+NO_LABEL = 255
+
+
+def area_names(areas: Sequence[int | str]) -> list[str]:
+    """Manifest area names: a number k is ``Area_k``, a name is itself."""
+    return [f"Area_{a}" if isinstance(a, int) else str(a) for a in areas]
+
+
+def split_areas(prepared: str | os.PathLike[str], test_areas: Sequence[str]) -> tuple[list[str], list[str]]:
+    """``(train, test)`` area names of a prepared folder: ``test_areas`` held out,
+    every other area of its manifest trains.
+
+    Raises:
+        DataFormatError: a held-out area the manifest does not hold, or none left to train.
+    """
+    root = Path(prepared)
+    if not (root / MANIFEST).is_file():
+        raise DataFormatError(f"{root}: no {MANIFEST}; prepare the data first (contextnet3d prepare scenes INPUT {root})")
+    found = sorted(set(load_manifest(root)["area"].to_list()))
+    missing = [a for a in test_areas if a not in found]
+    if missing:
+        raise DataFormatError(f"{root}: data.test_areas names {missing}, which {MANIFEST} does not hold (it holds {found})")
+    train = [a for a in found if a not in test_areas]
+    if not train:
+        raise DataFormatError(f"{root}: data.test_areas holds out every area ({found}); leave at least one to train on")
+    return train, list(test_areas)
+
+
 class S3DISBlocks(Dataset[dict[str, Any]]):
-    """The grid blocks of a prepared folder (``contextnet3d prepare s3dis``) in some areas.
+    """The grid blocks of a prepared folder (``contextnet3d prepare s3dis`` or
+    ``prepare scenes``) in some areas.
 
     Item ``i`` is ``{"points": float32 (num_point, C), "labels": int64 (num_point,)}``,
     writable copies of the block's rows, with C = 3, 6 or 9 by ``channels``.
 
     Args:
         prepared: the folder holding ``manifest.parquet`` and the shards.
-        areas: area numbers to include (:func:`fold_areas` for a fold).
+        areas: areas to include: S3DIS area numbers (:func:`fold_areas` for a
+            fold) or manifest area names (:func:`split_areas`).
         channels: ``xyz``, ``xyzrgb`` or ``pointnet9``.
+        num_classes: classes of the labels (S3DIS's 13 by default); label
+            ``NO_LABEL`` (255) means a point without one.
     """
 
-    classes = CLASSES
-    num_classes = len(CLASSES)
-
-    def __init__(self, prepared: str | os.PathLike[str], areas: Sequence[int], *, channels: str = "pointnet9") -> None:
+    def __init__(
+        self, prepared: str | os.PathLike[str], areas: Sequence[int | str], *, channels: str = "pointnet9",
+        num_classes: int = len(CLASSES),
+    ) -> None:  # fmt: skip
         self.root = Path(prepared)
+        self.num_classes = num_classes
         if not (self.root / MANIFEST).is_file():
             raise DataFormatError(
                 f"{self.root}: no {MANIFEST}; prepare S3DIS first "
                 f"(contextnet3d prepare s3dis RAW {self.root})"
             )
         manifest = load_manifest(self.root)
-        numbers = manifest["area"].map_elements(_area_number, return_dtype=pl.Int64)
-        self.manifest = manifest.filter(numbers.is_in(list(areas)))
+        wanted = area_names(areas)
+        self.manifest = manifest.filter(pl.col("area").is_in(wanted))
         if self.manifest.height == 0:
             found = sorted(set(manifest["area"].to_list()))
             raise DataFormatError(
-                f"{self.root}: no blocks of Area {', '.join(map(str, areas))} in {MANIFEST} "
-                f"(it holds {found}); prepare those areas or choose another test_area"
+                f"{self.root}: no blocks of {', '.join(wanted)} in {MANIFEST} "
+                f"(it holds {found}); prepare those areas, or choose another data.test_area "
+                "(data.test_areas for areas not named Area_N)"
             )
         self.channels = _select_channels(channels)
         self._shard = self.manifest["shard"].to_list()
@@ -137,11 +165,23 @@ class S3DISBlocks(Dataset[dict[str, Any]]):
         }
 
     def label_counts(self) -> np.ndarray:
-        """Points per class over every block (for class weights)."""
+        """Points per class over every block (for class weights); points without
+        a label (255) are not counted.
+
+        Raises:
+            DataFormatError: a label past the classes (naming the shard).
+        """
         counts = np.zeros(self.num_classes, np.int64)
         for name, rows in self.manifest.group_by("shard", maintain_order=True).agg(pl.col("row")).iter_rows():
             labels = self._read(name).labels[np.asarray(rows)]
-            counts += np.bincount(labels.ravel(), minlength=self.num_classes)[: self.num_classes]
+            found = np.bincount(labels.ravel(), minlength=NO_LABEL + 1)
+            beyond = np.flatnonzero(found[self.num_classes : NO_LABEL]) + self.num_classes
+            if len(beyond):
+                raise DataFormatError(
+                    f"{self.root / name}: labels {beyond.tolist()[:8]} are past the {self.num_classes} classes "
+                    "(label 255 alone means no label); name every class in data.classes, in label order"
+                )
+            counts += found[: self.num_classes]
         return counts
 
 
@@ -280,9 +320,12 @@ def class_weights(counts: np.ndarray) -> torch.Tensor:
 
 __all__ = [
     "CHANNEL_SLICES",
+    "NO_LABEL",
     "RoomWindowSampler",
     "S3DISBlocks",
     "S3DISRandomBlocks",
+    "area_names",
     "class_weights",
     "fold_areas",
+    "split_areas",
 ]

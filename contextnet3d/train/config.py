@@ -50,6 +50,12 @@ class DataConfig:
             ShapeNet part, 4096 S3DIS.
         normals: ModelNet40 / ShapeNet part with normals (6 input channels).
         test_area: S3DIS fold: Area k is held out, the other five train.
+        test_areas: the areas held out by name instead (the manifest's ``area``:
+            ``Area_5``, or for ``contextnet3d prepare scenes`` a scene's folder);
+            every other area of the manifest trains. None: ``Area_{test_area}``.
+        classes: the class names of the prepared blocks' labels (label k is
+            ``classes[k]``; label 255, a point without one, is left out of the loss
+            and the scores). None: S3DIS's 13.
         channels: S3DIS input channels: ``xyz``, ``xyzrgb``, ``pointnet9``.
         blocks: S3DIS training blocks: ``grid`` (the prepared shards) or ``random``
             (fresh random blocks from the collected rooms every epoch).
@@ -66,6 +72,8 @@ class DataConfig:
     num_points: int = 1024
     normals: bool = False
     test_area: int = 6
+    test_areas: list[str] | None = None
+    classes: list[str] | None = None
     channels: str = "pointnet9"
     blocks: str = "grid"
     random_coverage: float = 1.0
@@ -80,6 +88,12 @@ class DataConfig:
             raise ConfigError(f"data.num_points must be a power of two >= 2 (a balanced k-d tree), got {n}")
         if not 1 <= self.test_area <= 6:
             raise ConfigError(f"data.test_area must be 1..6 (S3DIS has six areas), got {self.test_area}")
+        if self.test_areas is not None and (not self.test_areas or len(set(self.test_areas)) != len(self.test_areas)):
+            raise ConfigError(f"data.test_areas must name one or more different areas, got {list(self.test_areas)}")
+        if self.classes is not None:
+            names = list(self.classes)
+            if not 1 <= len(names) <= 255 or len(set(names)) != len(names):
+                raise ConfigError(f"data.classes must be 1-255 different names (label 255 is 'no label'), got {names}")
         _choice("data.channels", self.channels, tuple(S3DIS_CHANNELS))
         _choice("data.blocks", self.blocks, ("grid", "random"))
         _choice("data.val_split", self.val_split, ("val", "test"))

@@ -22,7 +22,8 @@ from torch.utils.data import Dataset
 
 from contextnet3d.metrics import ConfusionMatrix, PartSegmentationIoU
 from contextnet3d.models import build_model
-from contextnet3d.train.config import S3DIS_CHANNELS, TrainConfig
+from contextnet3d.s3dis.dataset import NO_LABEL
+from contextnet3d.train.config import S3DIS_CHANNELS, ConfigError, TrainConfig
 from contextnet3d.transforms import Compose, evaluation_pipeline, training_pipeline
 
 
@@ -36,6 +37,8 @@ class Task(ABC):
 
     #: The validation metric that picks ``best.pt`` (higher is better).
     main_metric: str
+    #: The target of a point the loss and the scores leave out, or None.
+    ignore_label: int | None = None
 
     def __init__(self, config: TrainConfig, data_dir: Path) -> None:
         self.config, self.data_dir = config, Path(data_dir)
@@ -93,9 +96,14 @@ class Task(ABC):
         if logits.dim() == 3:
             logits = logits.reshape(-1, logits.shape[-1])
             target = target.reshape(-1)
+        if self.ignore_label is not None and not bool((target != self.ignore_label).any()):
+            # Nothing to learn from (a batch of unlabelled points): a zero that
+            # still reaches every parameter, where the mean would be 0 / 0.
+            return logits.float().sum() * 0.0
         return F.cross_entropy(
-            logits.float(), target, weight=weight, label_smoothing=self.config.optim.label_smoothing
-        )
+            logits.float(), target, weight=weight, label_smoothing=self.config.optim.label_smoothing,
+            ignore_index=-100 if self.ignore_label is None else self.ignore_label,
+        )  # fmt: skip
 
     def predict(self, logits: Tensor, batch: dict[str, Tensor]) -> Tensor:
         return logits.argmax(-1)
@@ -278,29 +286,41 @@ class PartSegmentation(Task):
 
 
 class SemanticSegmentation(Task):
-    """S3DIS: a class per point of each block; mIoU, overall and mean class accuracy
-    from the confusion matrix pooled over every scored point (PointNet's protocol:
-    the sampled points of the test area's blocks)."""
+    """S3DIS, or prepared scenes with their ``data.classes``: a class per point of
+    each block; mIoU, overall and mean class accuracy from the confusion matrix
+    pooled over every scored point (PointNet's protocol: the sampled points of the
+    test area's blocks; points without a label are left out)."""
 
     main_metric = "miou"
+    ignore_label = NO_LABEL
 
     def dataset(self, split: str) -> Dataset[dict[str, Any]]:
-        from contextnet3d.s3dis.dataset import S3DISBlocks, S3DISRandomBlocks, fold_areas
+        from contextnet3d.s3dis.dataset import S3DISBlocks, S3DISRandomBlocks, fold_areas, split_areas
 
         d = self.config.data
-        areas = fold_areas(d.test_area, "train" if split == "train" else "test")
+        if d.test_areas is None:
+            areas: list[int] | list[str] = fold_areas(d.test_area, "train" if split == "train" else "test")
+        else:
+            train, test = split_areas(self.data_dir, d.test_areas)
+            areas = train if split == "train" else test
         if split == "train" and d.blocks == "random":
+            if d.test_areas is not None or d.classes is not None:
+                raise ConfigError(
+                    "data.blocks=random draws from collected S3DIS rooms (data.test_area, S3DIS's classes); "
+                    "for prepared scenes use data.blocks=grid"
+                )
             return S3DISRandomBlocks(
-                self.data_dir / d.rooms, areas, channels=d.channels, num_point=d.num_points,
+                self.data_dir / d.rooms, areas, channels=d.channels, num_point=d.num_points,  # type: ignore[arg-type]
                 coverage=d.random_coverage, seed=self.config.run.seed,
-            )
-        return S3DISBlocks(self.data_dir, areas, channels=d.channels)
+            )  # fmt: skip
+        return S3DISBlocks(self.data_dir, areas, channels=d.channels, num_classes=len(self.class_names))
 
     @property
     def class_names(self) -> list[str]:
         from contextnet3d.s3dis import CLASSES
 
-        return list(CLASSES)
+        classes = self.config.data.classes
+        return list(CLASSES) if classes is None else list(classes)
 
     @property
     def in_channels(self) -> int:
@@ -310,7 +330,8 @@ class SemanticSegmentation(Task):
         return batch["labels"]
 
     def new_metric(self, device: torch.device) -> ConfusionMatrix:
-        return ConfusionMatrix(len(self.class_names), device=device)
+        # Points without a label (255) are not scored.
+        return ConfusionMatrix(len(self.class_names), device=device, ignore_index=NO_LABEL)
 
     def summarize(self, metric: ConfusionMatrix) -> dict[str, Any]:
         return _confusion_summary(metric, self.class_names)

@@ -124,7 +124,7 @@ def test_a_missing_or_mismatched_data_folder_says_what_it_expected(synthetic_s3d
     with pytest.raises(DataFormatError, match="manifest.parquet.*contextnet3d prepare s3dis"):
         Trainer(config, tmp_path, tmp_path / "run", progress=False)
     far = load_config("tiny_semseg", [*SMALL, "data.test_area=4"])  # only Areas 1 and 2 exist
-    with pytest.raises(DataFormatError, match="no blocks of Area 4"):
+    with pytest.raises(DataFormatError, match="no blocks of Area_4 in manifest.parquet"):
         Trainer(far, synthetic_s3dis, tmp_path / "run", progress=False)
 
 
