@@ -56,6 +56,29 @@ fn split_writes_shards_manifest_and_report_then_a_rerun_skips_them() {
 }
 
 #[test]
+fn stats_counts_a_scenes_own_labels_and_s3dis_rooms_by_class() {
+    let dir = scratch("stats-labels");
+    // A scan whose labels are LAS-style codes: 2 (ground) and 6 (building).
+    let scans = dir.join("scans");
+    fs::create_dir_all(&scans).unwrap();
+    let lines: String = (0..3000)
+        .map(|i| format!("{:.3} {:.3} {:.3} 10 20 30 {}\n", (i % 50) as f64 * 0.04, (i / 50) as f64 * 0.03, (i % 5) as f64 * 0.2, if i % 3 == 0 { 6 } else { 2 }))
+        .collect();
+    fs::write(scans.join("tile.txt"), lines).unwrap();
+    let out = dir.join("out");
+    let split = run(&["split", scans.to_str().unwrap(), out.to_str().unwrap(), "--num-point", "256", "--quiet"]);
+    assert!(split.status.success(), "{}", text(&split.stderr));
+    let listing = text(&run(&["stats", out.to_str().unwrap()]).stdout);
+    assert!(listing.contains("per label:") && listing.contains("label 2") && listing.contains("label 6"), "{listing}");
+    assert!(!listing.contains("floor") && !listing.contains("label 0"), "{listing}");
+    // S3DIS rooms keep their 13 classes by name.
+    room(&dir.join("raw"), 1, "office_1", "wall_1.txt", 500);
+    let s3dis = text(&run(&["stats", dir.join("raw").to_str().unwrap()]).stdout);
+    assert!(s3dis.contains("points per class:") && s3dis.contains("wall") && s3dis.contains("clutter"), "{s3dis}");
+    fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
 fn exit_codes_tell_data_usage_and_io_errors_apart() {
     let dir = scratch("codes");
     let raw = dir.join("raw");

@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use contextnet3d_core::s3dis::{prepare, CLASSES};
+use contextnet3d_core::s3dis::prepare::NO_LABEL;
 use contextnet3d_core::Result;
 
 use super::OnBadLine;
@@ -30,7 +31,9 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
             eprint!("\r\x1b[2Kreading {name}");
         }
     };
-    let prepare::Stats { areas, failed, of_shards } = prepare::stats(&args.path, args.on_bad_line.into(), &mut progress)?;
+    let stats = prepare::stats(&args.path, args.on_bad_line.into(), &mut progress)?;
+    let (totals, s3dis) = (stats.label_totals(), stats.labels_are_s3dis());
+    let prepare::Stats { areas, failed, of_shards } = stats;
     if !quiet {
         eprint!("\r\x1b[2K");
     }
@@ -47,11 +50,24 @@ pub fn run(args: Args, quiet: bool) -> Result<ExitCode> {
         }
         println!();
     }
-    let totals: Vec<u64> = (0..CLASSES.len()).map(|c| areas.iter().map(|a| a.class_points[c]).sum()).collect();
     let all: u64 = totals.iter().sum::<u64>().max(1);
-    println!("\n{} per class:", if has_blocks { "sampled block points" } else { "points" });
-    for (name, count) in CLASSES.iter().zip(&totals) {
-        println!("  {name:<9} {count:>12} {:>6.2} %", 100.0 * *count as f64 / all as f64);
+    let points = if has_blocks { "sampled block points" } else { "points" };
+    // S3DIS rooms: the 13 classes by name. Scenes: their own label codes (a
+    // LAS classification is not S3DIS's), each code that occurs.
+    let rows: Vec<(String, u64)> = (0..totals.len())
+        .filter(|&l| (s3dis && l < CLASSES.len()) || totals[l] > 0)
+        .map(|l| {
+            let name = match (l, s3dis) {
+                (l, _) if l == usize::from(NO_LABEL) => "unlabelled".to_string(),
+                (l, true) if l < CLASSES.len() => CLASSES[l].to_string(),
+                (l, _) => format!("label {l}"),
+            };
+            (name, totals[l])
+        })
+        .collect();
+    println!("\n{points} per {}:", if s3dis { "class" } else { "label" });
+    for (name, count) in rows {
+        println!("  {name:<10} {count:>12} {:>6.2} %", 100.0 * count as f64 / all as f64);
     }
     if failed.is_empty() {
         return Ok(ExitCode::SUCCESS);

@@ -32,7 +32,7 @@ pub use files::{check_room_header, check_shard_header, read_room_file, read_room
 pub use find::{find_rooms, find_shards};
 pub use source::{load_source, output_path, NO_LABEL};
 pub use split::split_room;
-pub use stats::{class_histogram, stats, AreaStats, Stats};
+pub use stats::{label_histogram, stats, AreaStats, Stats, LABEL_VALUES};
 
 /// Extension of a cached room written by `collect`.
 pub const ROOM_EXT: &str = "room";

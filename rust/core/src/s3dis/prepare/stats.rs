@@ -3,19 +3,34 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::prepare::SourceKind;
 use crate::s3dis::room::BadLinePolicy;
 use crate::s3dis::store::{self, Header};
-use crate::s3dis::{CLASSES, CLUTTER};
+use crate::scenes::SceneFormat;
 use super::*;
 
-/// Point counts per class of a set of rooms (for `stats`); points of a
-/// scene without labels ([`NO_LABEL`]) are in no class.
-pub fn class_histogram(label: &[u8]) -> [u64; CLASSES.len()] {
-    let mut counts = [0u64; CLASSES.len()];
-    for &l in label.iter().filter(|&&l| l != NO_LABEL) {
-        counts[(l as usize).min(usize::from(CLUTTER))] += 1;
+/// Label values a point can carry (255, [`NO_LABEL`], is a point without one).
+pub const LABEL_VALUES: usize = 256;
+
+/// Points per label value (for `stats`): index `l` counts the points of label
+/// `l`, [`NO_LABEL`] those without one. A scene's labels are its own codes (a
+/// LAS classification), so they are counted as they are, not as S3DIS classes.
+pub fn label_histogram(label: &[u8]) -> [u64; LABEL_VALUES] {
+    let mut counts = [0u64; LABEL_VALUES];
+    for &l in label {
+        counts[usize::from(l)] += 1;
     }
     counts
+}
+
+/// Whether a shard's recorded source is an S3DIS room (a room folder, or a
+/// room collected from one) rather than a scene file, whose labels are its own.
+fn source_is_s3dis_room(header: &Header) -> bool {
+    let Some(source) = header.meta("source") else { return true };
+    let path = Path::new(source);
+    // The extension alone: the source may have moved since it was prepared.
+    let scene = path.extension().is_some_and(|_| !matches!(SceneFormat::of_path(path), None | Some(SceneFormat::S3disRoom)));
+    !scene
 }
 
 /// Totals of one area, for `stats`.
@@ -27,8 +42,24 @@ pub struct AreaStats {
     pub points: u64,
     /// Blocks, when the folder holds shards.
     pub blocks: Option<usize>,
-    /// Points per class: of the rooms, or of the sampled block points.
-    pub class_points: [u64; CLASSES.len()],
+    /// Points per label value ([`label_histogram`]): of the rooms, or of the
+    /// sampled block points.
+    pub label_points: Vec<u64>,
+    /// Every room of the area is an S3DIS room: its labels are S3DIS classes.
+    pub s3dis_labels: bool,
+}
+
+impl AreaStats {
+    fn add(&mut self, histogram: &[u64; LABEL_VALUES], s3dis: bool) {
+        if self.label_points.is_empty() {
+            self.label_points = vec![0; LABEL_VALUES];
+            self.s3dis_labels = true;
+        }
+        for (total, count) in self.label_points.iter_mut().zip(histogram) {
+            *total += count;
+        }
+        self.s3dis_labels &= s3dis;
+    }
 }
 
 /// What [`stats`] found: the totals of every room or shard it could read,
@@ -40,6 +71,18 @@ pub struct Stats {
     pub failed: Vec<(String, Error)>,
     /// Whether the input was a split output (shards were read, not rooms).
     pub of_shards: bool,
+}
+
+impl Stats {
+    /// Points per label value over every area.
+    pub fn label_totals(&self) -> Vec<u64> {
+        (0..LABEL_VALUES).map(|l| self.areas.iter().map(|a| a.label_points.get(l).copied().unwrap_or(0)).sum()).collect()
+    }
+
+    /// Whether every room counted is an S3DIS room, so labels 0-12 name S3DIS's classes.
+    pub fn labels_are_s3dis(&self) -> bool {
+        self.areas.iter().all(|a| a.s3dis_labels)
+    }
 }
 
 /// Per-area totals of a raw tree, a `collect` output or a `split` output.
@@ -58,11 +101,11 @@ pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)
     let shards = if input.is_dir() { find_shards(input)? } else { Vec::new() };
     if !shards.is_empty() {
         stats.of_shards = true;
-        let read = |path: &Path| -> Result<(Header, [u64; CLASSES.len()])> {
+        let read = |path: &Path| -> Result<(Header, [u64; LABEL_VALUES])> {
             let header = read_shard_header(path)?;
             store::verify(path, &header)?;
             let labels = header.array("labels").ok_or_else(|| store::damaged(path, "it has no labels array"))?;
-            let histogram = class_histogram(&store::read_array(path, labels)?);
+            let histogram = label_histogram(&store::read_array(path, labels)?);
             Ok((header, histogram))
         };
         for (area, path) in shards {
@@ -80,9 +123,7 @@ pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)
             a.rooms += 1;
             a.points += header.meta("points").and_then(|p| p.parse::<u64>().ok()).unwrap_or(0);
             *a.blocks.get_or_insert(0) += header.array("labels").and_then(|l| l.shape.first().copied()).unwrap_or(0);
-            for (total, count) in a.class_points.iter_mut().zip(histogram) {
-                *total += count;
-            }
+            a.add(&histogram, source_is_s3dis_room(&header));
         }
         return Ok(stats);
     }
@@ -100,9 +141,7 @@ pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)
         let a = &mut stats.areas[k];
         a.rooms += 1;
         a.points += room.len() as u64;
-        for (total, count) in a.class_points.iter_mut().zip(class_histogram(&room.label)) {
-            *total += count;
-        }
+        a.add(&label_histogram(&room.label), source.kind != SourceKind::SceneFile);
     }
     Ok(stats)
 }
