@@ -100,7 +100,7 @@ def test_scene_files_become_shards_equal_to_the_block_kernel(tmp_path: Path) -> 
     assert len(PreparedBlocks(out)) == manifest.height
     again = prepare_scenes(folder, out, OPTIONS, progress=False)  # the folder: both scenes, notes.md passed over
     assert [r["outcome"] for r in again.rooms] == ["skipped", "skipped"]
-    assert again.summary().startswith(f"2 rooms (0 written, 2 already done, 0 redone), {4000 + 3000} points")
+    assert again.summary().startswith(f"2 scenes (0 written, 2 already done, 0 redone), {4000 + 3000} points")
     write_las(folder / "tile_a.las", n=3500)  # a changed input is redone, the other kept
     changed = prepare_scenes(folder, out, OPTIONS, progress=False)
     assert [r["outcome"] for r in changed.rooms] == ["skipped", "redone"]  # room_b, tile_a (name order)
@@ -133,7 +133,7 @@ def test_both_commands_split_scene_files_into_the_same_blocks(tmp_path: Path) ->
         run = subprocess.run([*command, str(folder / "tile_a.las"), str(folder / "room_b.ply"), str(out), *flags],
                              capture_output=True, text=True, timeout=120)  # fmt: skip
         assert run.returncode == 0, run.stderr
-        assert "split: 2 rooms (2 written, 0 already done, 0 redone), 7000 points" in run.stdout, run.stdout
+        assert "split: 2 scenes (2 written, 0 already done, 0 redone), 7000 points" in run.stdout, run.stdout
         outs.append(out)
     for out in outs[1:]:
         for name in ("tile_a", "room_b"):

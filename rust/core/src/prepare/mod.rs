@@ -80,6 +80,8 @@ pub struct RoomDone {
     pub origins: Vec<[f64; 2]>,
     pub counts: Vec<i64>,
     pub report: Vec<ReportEntry>,
+    /// It came from a scene file (not an S3DIS room): the summary counts scenes.
+    pub scene: bool,
 }
 
 impl RoomDone {
@@ -94,6 +96,7 @@ impl RoomDone {
             origins: Vec::new(),
             counts: Vec::new(),
             report,
+            scene: source.kind == SourceKind::SceneFile,
         }
     }
 
