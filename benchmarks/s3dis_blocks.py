@@ -23,6 +23,7 @@ from s3dis_common import best_of  # noqa: E402
 
 import contextnet3d  # noqa: E402
 from contextnet3d.s3dis import Room, random_blocks, room_blocks  # noqa: E402
+from contextnet3d.synthetic import uniform_room  # noqa: E402
 
 
 def grid(points: np.ndarray, block_size: float, stride: float) -> tuple[int, int]:
@@ -57,6 +58,10 @@ def numpy_sorted_split(room: Room, block_size: float, stride: float, num_point: 
     then a y mask inside the slice; sampling and features vectorised per block."""
     rng = np.random.default_rng(0)
     points = room.xyz.astype(np.float64)
+    # Block edges are decided on the float64 shifted x, y, as PointNet decides
+    # them (its rooms are float64 throughout), not on the float32 copy.
+    if room.xy64 is not None:
+        points[:, :2] = room.xy64
     maxima = points.max(axis=0)
     nx, ny = grid(points, block_size, stride)
     order = np.argsort(points[:, 0], kind="stable")
@@ -81,6 +86,10 @@ def pointnet_scan_split(room: Room, block_size: float, stride: float, num_point:
     """PointNet's room2blocks: for every block, a mask over every point."""
     rng = np.random.default_rng(0)
     points = room.xyz.astype(np.float64)
+    # Block edges are decided on the float64 shifted x, y, as PointNet decides
+    # them (its rooms are float64 throughout), not on the float32 copy.
+    if room.xy64 is not None:
+        points[:, :2] = room.xy64
     maxima = points.max(axis=0)
     nx, ny = grid(points, block_size, stride)
     features, counts = [], []
@@ -105,6 +114,7 @@ def numpy_crops(room: Room, origins: np.ndarray, block_size: float, num_point: i
     every point for each crop (at the given origins), then sampling and the
     9 channels as for the grid. Returns the features and each crop's count."""
     rng = np.random.default_rng(0)
+    # Random crops are cut on the float32 points (random origins, no grid).
     points = room.xyz.astype(np.float64)
     maxima = points.max(axis=0)
     out, counts = [], []
@@ -130,15 +140,6 @@ def compare_crops(room: Room, count: int, num_point: int, label: str) -> None:
     print(f"  random_blocks             {count / t_ours:9.0f} blocks/s  {t_ours * 1e3:8.1f} ms")
     print(f"  numpy mask per crop       {count / t_numpy:9.0f} blocks/s  {t_numpy * 1e3:8.1f} ms"
           f"   -> random_blocks is {t_numpy / t_ours:.0f}x faster")  # fmt: skip
-
-
-def synthetic_room(points: int, size: tuple[float, float, float] = (12.0, 9.0, 3.0)) -> Room:
-    rng = np.random.default_rng(0)
-    xyz = (np.round(rng.uniform(0, size, (points, 3)) * 1000) / 1000).astype(np.float32)
-    return Room(
-        area="Area_0", name="synthetic_1", xyz=xyz, offset=np.zeros(3),
-        rgb=rng.integers(0, 256, (points, 3), dtype=np.uint8), label=rng.integers(0, 13, points, dtype=np.uint8),
-    )  # fmt: skip
 
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared/data/s3dis/Stanford3dDataset_v1.2_Aligned_Version"
@@ -175,12 +176,12 @@ def main() -> None:
     params = {"block_size": 1.0, "stride": args.stride, "num_point": args.num_point, "min_points": 100}
     print(f"machine: {machine()}")
     print(f"block 1.0 m, stride {args.stride}, {args.num_point} points a block, PointNet sampling on all sides")
-    compare(synthetic_room(args.points), params, "synthetic room, 12 x 9 m, points in random order")
+    compare(uniform_room(args.points, size=(12.0, 9.0, 3.0), name="synthetic_1"), params, "synthetic room, 12 x 9 m, points in random order")
     from contextnet3d.s3dis import load_room
 
     for real in sorted(REAL.glob("Area_*/*")):
         compare(load_room(real), params, f"real room {real.parent.name}/{real.name}")
-    compare_crops(synthetic_room(args.points), 64, args.num_point, "synthetic room, 12 x 9 m")
+    compare_crops(uniform_room(args.points, size=(12.0, 9.0, 3.0), name="synthetic_1"), 64, args.num_point, "synthetic room, 12 x 9 m")
 
 
 if __name__ == "__main__":

@@ -21,7 +21,9 @@ from pathlib import Path
 # Run from a checkout: its package (and built extension) first, then the helpers.
 sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]
 from _timing import machine  # noqa: E402
-from s3dis_common import write_synthetic_room  # noqa: E402
+from s3dis_common import ROOM_ORIGIN  # noqa: E402
+
+from contextnet3d.synthetic import write_uniform_room  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 S3DIS_POINTS = 273_000_000
@@ -40,7 +42,7 @@ def build_area(raw: Path, points: int) -> tuple[int, int, int]:
         room = raw / "Area_1" / f"room_{rooms + 1}"
         if millions not in templates:
             side = (n / 10_000) ** 0.5
-            size_bytes += write_synthetic_room(room, n, size=(side * 1.2, side / 1.2, 3.0), seed=rooms)
+            size_bytes += write_uniform_room(room, n, size=(side * 1.2, side / 1.2, 3.0), seed=rooms, origin=ROOM_ORIGIN)
             templates[millions] = room
         else:
             shutil.copytree(templates[millions], room)

@@ -18,7 +18,9 @@ import pandas as pd
 # Run from a checkout: its package (and built extension) first, then the helpers.
 sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]
 from _timing import machine  # noqa: E402
-from s3dis_common import best_of, write_synthetic_room  # noqa: E402
+from s3dis_common import ROOM_ORIGIN, best_of  # noqa: E402
+
+from contextnet3d.synthetic import write_uniform_room  # noqa: E402
 
 import contextnet3d  # noqa: E402
 from contextnet3d.s3dis import CLASSES, load_room  # noqa: E402
@@ -61,7 +63,7 @@ def main() -> None:
     print(f"machine: {machine()}")
     with tempfile.TemporaryDirectory() as tmp:
         room = Path(tmp) / "Area_1" / "synthetic_1"
-        write_synthetic_room(room, args.points)
+        write_uniform_room(room, args.points, origin=ROOM_ORIGIN)
         measure(room, f"synthetic room ({args.points:,} lines in {len(CLASSES)} files)", loadtxt=True)
     for real in sorted(REAL.glob("Area_*/*")):
         measure(real, f"real room {real.parent.name}/{real.name}", loadtxt=False)

@@ -17,7 +17,8 @@ from contextnet3d.s3dis.room import CLASSES
 from contextnet3d.synthetic.indoor import ROOM_KINDS, generate_room
 
 
-def _write_points(path: Path, xyz: np.ndarray, rgb: np.ndarray) -> None:
+def write_points(path: Path, xyz: np.ndarray, rgb: np.ndarray) -> None:
+    """``x y z r g b`` lines, coordinates in millimetres, written atomically."""
     # Integers in millimetres, formatted by polars (fast), written as metres.
     mm = np.round(xyz * 1000.0).astype(np.int64)
     columns = {}
@@ -97,6 +98,6 @@ def write_synthetic_s3dis(
             mask = room["instance"] == instance
             name_of_class = CLASSES[int(room["instance_class"][instance])]
             seen[name_of_class] = seen.get(name_of_class, 0) + 1
-            _write_points(annotations / f"{name_of_class}_{seen[name_of_class]}.txt", xyz[mask], room["rgb"][mask])
-        _write_points(folder / f"{name}.txt", xyz, room["rgb"])
+            write_points(annotations / f"{name_of_class}_{seen[name_of_class]}.txt", xyz[mask], room["rgb"][mask])
+        write_points(folder / f"{name}.txt", xyz, room["rgb"])
     return root

@@ -3,12 +3,15 @@ reference written from docs/reference-semantics.md (not from the Rust code)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from contextnet3d.s3dis import Room
+from contextnet3d.synthetic import uniform_room
 
 REPO = Path(__file__).resolve().parents[2]
 #: The sample rooms live beside the project (../shared/data), not in it.
@@ -92,10 +95,6 @@ def reference_features(room: Room, indices: np.ndarray, origin: np.ndarray, bloc
 
 
 def synthetic_room(n: int, seed: int) -> Room:
-    rng = np.random.default_rng(seed)
     # Coordinates on a 1 cm lattice: many points sit exactly on block edges.
-    xyz = (rng.integers(0, 420, (n, 3)) / 100).astype(np.float32)
-    return Room(
-        area="Area_0", name="synthetic_1", xyz=xyz, offset=np.zeros(3),
-        rgb=rng.integers(0, 256, (n, 3), dtype=np.uint8), label=rng.integers(0, 13, n, dtype=np.uint8),
-    )  # fmt: skip
+    # Without xy64 the float32 xyz decides, as the references here assume.
+    return dataclasses.replace(uniform_room(n, size=(4.2, 4.2, 4.2), lattice=0.01, seed=seed, name="synthetic_1"), xy64=None)
