@@ -1,69 +1,165 @@
-"""The longer study behind `contextnet3d demo`: how the two networks' held-out
-scores move with the training budget on the demo's synthetic rooms.
+"""The longer study behind `contextnet3d demo`, on the demo's synthetic rooms: how
+the held-out scores move with the training budget and the seed, and the rows of
+the paper's ablation table trained the demo's way.
 
-Each budget is one whole demo run (the same rooms, blocks, recipe and seed as
-`contextnet3d demo`, only the budget changes), so a row is exactly what a user
-would see with `contextnet3d demo --budget B`: every point of the held-out area
-labelled. The budget at which a longer run stops paying (the gain in
-3DContextNet's mIoU falls under --flat) is where the curves flatten.
+    python benchmarks/synthetic_rooms.py budgets --budgets 240 480 960 --seeds 0 1 2
+    python benchmarks/synthetic_rooms.py ablation --budget 240 --seed 0
 
-    python benchmarks/synthetic_rooms.py --budgets 240 480 --out benchmarks/results/synthetic_rooms
+``budgets``: each (budget, seed) is one whole demo run (the demo's rooms, blocks and
+recipe; only the budget and the seed change; the seed draws the rooms and the
+runs), so a row is what a user sees with ``contextnet3d demo --budget B --seed S``.
+The budget at which a doubling stops paying (3DContextNet's mean gain under
+``--flat``) is where the curves flatten.
 
-Results: OUT/study.json (every run's report summary) and a Markdown table on
-stdout, for docs/demo.md.
+``ablation``: the rows of Table 4 (``contextnet3d.train.experiments.ABLATION_ROWS``:
+the three switches on tiny_semseg) and PointNet, each trained on the demo's blocks
+with the demo's recipe for the same budget, each scored on every point of the
+held-out area. The last row is the demo's 3DContextNet.
+
+Results: OUT/study.json (every run's scores, steps, curves and machine) and
+Markdown tables on stdout, for docs/demo.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 from pathlib import Path
 from typing import Any
 
-from contextnet3d.demo.pipeline import DemoSettings, run_demo
+from contextnet3d.demo.pipeline import (
+    POINTNET, DemoSettings, ModelSpec, curve, generate, label_test_area, machine, prepare_blocks, run_demo, scores, train,
+)  # fmt: skip
+from contextnet3d.s3dis.room import CLASSES
+from contextnet3d.train.experiments import ABLATION_ROWS, row_folder
 
 
-def _summary(report: dict[str, Any]) -> dict[str, Any]:
+def _demo_summary(report: dict[str, Any]) -> dict[str, Any]:
     return {
         "miou": report["miou"],
         "overall_accuracy": report["overall_accuracy"],
         "per_class_iou": report["per_class_iou"],
         "steps": {label: m["steps"] for label, m in report["models"].items()},
         "train_seconds": {label: m["train_seconds"] for label, m in report["models"].items()},
+        "threads": {label: m["torch_threads"] for label, m in report["models"].items()},
+        "curve": {label: m["curve"]["miou"] for label, m in report["models"].items()},
         "total_seconds": report["timings_s"]["total"],
         "machine": report["machine"],
     }
 
 
-def budget_study(out: Path, budgets: list[float], seed: int) -> list[dict[str, Any]]:
+def budget_study(out: Path, budgets: list[float], seeds: list[int]) -> list[dict[str, Any]]:
+    """One whole demo run per (budget, seed)."""
     rows = []
     for budget in budgets:
-        report = run_demo(DemoSettings(out=out / f"budget_{budget:g}", budget_s=budget, seed=seed, progress=False))
-        rows.append({"budget_s": budget, **_summary(report)})
+        for seed in seeds:
+            folder = out / f"budget_{budget:g}" if seed == 0 else out / f"budget_{budget:g}_seed_{seed}"
+            report = run_demo(DemoSettings(out=folder, budget_s=budget, seed=seed, progress=False))
+            rows.append({"budget_s": budget, "seed": seed, **_demo_summary(report)})
+            print(f"budget {budget:g} s seed {seed}: {report['miou']}", flush=True)
     return rows
+
+
+def _spread(values: list[float]) -> str:
+    if len(values) == 1:
+        return f"{values[0]:.3f}"
+    return f"{statistics.mean(values):.3f} ± {statistics.stdev(values):.3f} ({min(values):.3f}-{max(values):.3f})"
+
+
+def print_budgets(rows: list[dict[str, Any]], flat: float) -> None:
+    labels = list(rows[0]["miou"])
+    print("| budget | seeds | " + " | ".join(f"{m} mIoU" for m in labels) + " | " + " | ".join(f"{m} steps" for m in labels) + " |")
+    print("| --- " * (2 + 2 * len(labels)) + "|")
+    means = []
+    for budget in sorted({r["budget_s"] for r in rows}):
+        group = [r for r in rows if r["budget_s"] == budget]
+        mious = [_spread([r["miou"][m] for r in group]) for m in labels]
+        steps = [" / ".join(str(r["steps"][m]) for r in group) for m in labels]
+        print(f"| {budget:g} s | {' '.join(str(r['seed']) for r in group)} | " + " | ".join(mious) + " | " + " | ".join(steps) + " |")
+        means.append((budget, statistics.mean(r["miou"][labels[0]] for r in group)))
+    for (b0, m0), (b1, m1) in zip(means, means[1:]):
+        if m1 - m0 < flat:
+            print(f"flat: {b0:g} s -> {b1:g} s gains {m1 - m0:+.3f} mean {labels[0]} mIoU (under {flat})")
+            break
+
+
+def ablation_specs() -> list[ModelSpec]:
+    """Table 4's rows on the demo's 3DContextNet (tiny_semseg), then PointNet."""
+    rows = [ModelSpec(name, "tiny_semseg", dict(switches), run_name=row_folder(name)) for name, switches in ABLATION_ROWS.items()]
+    return [*rows, POINTNET]
+
+
+def ablation_study(settings: DemoSettings) -> list[dict[str, Any]]:
+    """Every row trained on the same blocks for the same budget and scored on every
+    point of the held-out area; a finished row is read back from OUT/rows/."""
+    out, budget, seed = settings.out, settings.budget_s, settings.seed
+    raw = generate(settings)
+    blocks = prepare_blocks(settings, raw)
+    rows = []
+    for spec in ablation_specs():
+        done = out / "rows" / f"{spec.folder}.json"
+        if done.is_file():
+            rows.append(json.loads(done.read_text()))
+            continue
+        trained = train(settings, spec, blocks, report=lambda line: None)
+        rooms, predictions = label_test_area(settings, raw, [trained])
+        scored = scores(rooms, predictions[spec.label])
+        row = {
+            "row": spec.label, "options": spec.options, "budget_s": budget, "seed": seed,
+            "miou": scored["miou"], "overall_accuracy": scored["overall_accuracy"],
+            "per_class_iou": scored["per_class_iou"], "steps": trained["steps"],
+            "train_seconds": trained["train_seconds"], "threads": trained["threads"],
+            "parameters": trained["parameters"], "curve": [[s, v] for _, s, v in curve(trained["run_dir"])["miou"]],
+            "machine": machine(),
+        }  # fmt: skip
+        done.parent.mkdir(parents=True, exist_ok=True)
+        done.write_text(json.dumps(row, indent=2) + "\n")
+        rows.append(row)
+        print(f"{spec.label}: mIoU {row['miou']:.3f} after {row['steps']} steps", flush=True)
+    return rows
+
+
+def print_ablation(rows: list[dict[str, Any]]) -> None:
+    base = rows[0]["miou"]
+    print("| row | steps | mIoU (every held-out point) | vs baseline | OA | held-out block mIoU per validation |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for r in rows:
+        held_out = " ".join(f"{v:.2f}" for _, v in r["curve"])
+        print(f"| {r['row']} | {r['steps']} | {r['miou']:.3f} | {r['miou'] - base:+.3f} | {r['overall_accuracy']:.3f} | {held_out} |")
+    print()
+    print("| class | " + " | ".join(r["row"] for r in rows) + " |")
+    print("| --- " * (1 + len(rows)) + "|")
+    for name in CLASSES:
+        print(f"| {name} | " + " | ".join(f"{r['per_class_iou'][name]:.2f}" for r in rows) + " |")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/synthetic_rooms"))
-    parser.add_argument("--budgets", type=float, nargs="*", default=[120.0, 240.0, 480.0, 960.0])
-    parser.add_argument("--flat", type=float, default=0.01, help="a doubling gaining less mIoU than this counts as flat")
-    parser.add_argument("--seed", type=int, default=0)
+    studies = parser.add_subparsers(dest="study", required=True)
+    budgets = studies.add_parser("budgets", help="one whole demo run per (budget, seed)")
+    budgets.add_argument("--budgets", type=float, nargs="+", default=[240.0, 480.0, 960.0])
+    budgets.add_argument("--seeds", type=int, nargs="+", default=[0])
+    budgets.add_argument("--flat", type=float, default=0.01, help="a doubling gaining less mIoU than this counts as flat")
+    ablation = studies.add_parser("ablation", help="Table 4's rows and PointNet on the demo's blocks")
+    ablation.add_argument("--budget", type=float, default=240.0)
+    ablation.add_argument("--seed", type=int, default=0)
+    ablation.add_argument("--quick", action="store_true", help="the demo's --quick data and budget: a smoke run, not a measurement")
     args = parser.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
-    rows = budget_study(args.out, sorted(args.budgets), args.seed)
-    print("| budget | 3DContextNet mIoU | PointNet mIoU | 3DContextNet steps | PointNet steps | whole run |")
-    print("| --- | --- | --- | --- | --- | --- |")
-    for r in rows:
-        (c, p) = r["miou"]
-        print(f"| {r['budget_s']:g} s | {r['miou'][c]:.3f} | {r['miou'][p]:.3f} | {r['steps'][c]} | {r['steps'][p]} | {r['total_seconds']:.0f} s |")
-    for before, after in zip(rows, rows[1:]):
-        c = next(iter(after["miou"]))
-        gain = after["miou"][c] - before["miou"][c]
-        if gain < args.flat:
-            print(f"flat: {before['budget_s']:g} s -> {after['budget_s']:g} s gains {gain:+.3f} mIoU (under {args.flat})")
-            break
-    (args.out / "study.json").write_text(json.dumps(rows, indent=2) + "\n")
+    out = args.out / args.study
+    out.mkdir(parents=True, exist_ok=True)
+    if args.study == "budgets":
+        rows = budget_study(out, sorted(args.budgets), args.seeds)
+        print_budgets(rows, args.flat)
+    else:
+        if args.quick:
+            settings = DemoSettings.quick_run(out, seed=args.seed, progress=False)
+        else:
+            settings = DemoSettings(out=out, budget_s=args.budget, seed=args.seed, progress=False)
+        rows = ablation_study(settings)
+        print_ablation(rows)
+    (out / "study.json").write_text(json.dumps(rows, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -46,6 +46,13 @@ class ModelSpec:
     label: str
     name: str
     options: dict[str, Any] = field(default_factory=dict)
+    #: The run's and the predictions' folder name; the ``build_model`` name when
+    #: empty. Two specs of one preset (the ablation rows) need their own folders.
+    run_name: str = ""
+
+    @property
+    def folder(self) -> str:
+        return self.run_name or self.name
 
 
 #: 3DContextNet at CPU size: the tiny_semseg preset (receptive fields 4-16-64,
@@ -277,7 +284,7 @@ def train(settings: DemoSettings, spec: ModelSpec, blocks: Path, *, report: Call
     from contextnet3d.train.config import load_config
     from contextnet3d.train.loop import Trainer
 
-    run_dir = settings.out / "runs" / spec.name
+    run_dir = settings.out / "runs" / spec.folder
     if (run_dir / "results.json").is_file() and (run_dir / "config.yaml").is_file():
         config = load_config(run_dir / "config.yaml")
         # A finished run: its last checkpoint is the trained model.
@@ -302,6 +309,7 @@ def train(settings: DemoSettings, spec: ModelSpec, blocks: Path, *, report: Call
         "model": trainer.model,
         "label": spec.label,
         "name": spec.name,
+        "folder": spec.folder,
         "options": spec.options,
         "parameters": sum(t.numel() for t in trainer.model.parameters()),
         "steps": p.step,
@@ -417,7 +425,7 @@ def run_demo(settings: DemoSettings, *, report: Callable[[str], None] = print) -
     def artefacts() -> dict[str, Any]:
         files: dict[str, Any] = {"ply": {}}
         for t in trained:
-            folder = out / "predictions" / t["name"]
+            folder = out / "predictions" / t["folder"]
             folder.mkdir(parents=True, exist_ok=True)
             files["ply"][t["label"]] = []
             for room, labels in zip(rooms, predictions[t["label"]]):

@@ -40,7 +40,8 @@ ABLATION_VARIANTS: dict[str, dict[str, Any]] = {
 }
 
 
-def _slug(name: str) -> str:
+def row_folder(name: str) -> str:
+    """A row's run folder: its name in lower case, non-alphanumerics as ``_``."""
     return "".join(c if c.isalnum() else "_" for c in name.lower()).strip("_").replace("__", "_")
 
 
@@ -110,6 +111,6 @@ def ablation(
     for name, switches in rows.items():
         sets = [f"model.options.{key}={value}" for key, value in switches.items()]
         config = load_config(config_name, [*overrides, *sets])
-        results = run_or_resume(config, data_dir, out / _slug(name), progress=progress, log=log)
+        results = run_or_resume(config, data_dir, out / row_folder(name), progress=progress, log=log)
         table[name] = results["val"]
     return table
