@@ -2,19 +2,22 @@
 the held-out scores move with the training budget and the seed, and the rows of
 the paper's ablation table trained the demo's way.
 
-    python benchmarks/synthetic_rooms.py budgets --budgets 240 480 960 --seeds 0 1 2
-    python benchmarks/synthetic_rooms.py ablation --budget 240 --seed 0
+    python benchmarks/synthetic_rooms.py budgets --steps 2500 5000 10000 --seeds 0 1 2
+    python benchmarks/synthetic_rooms.py budgets --budgets 240 480       # seconds, as the demo
+    python benchmarks/synthetic_rooms.py ablation --steps 2500
 
 ``budgets``: each (budget, seed) is one whole demo run (the demo's rooms, blocks and
-recipe; only the budget and the seed change; the seed draws the rooms and the
-runs), so a row is what a user sees with ``contextnet3d demo --budget B --seed S``.
-The budget at which a doubling stops paying (3DContextNet's mean gain under
-``--flat``) is where the curves flatten.
+recipe; only the length and the seed change; the seed draws the rooms and the
+runs). A budget is a step count (``--steps``: the same on a busy machine as on an
+idle one; the report gives the seconds it took) or seconds (``--budgets``: exactly
+``contextnet3d demo --budget B --seed S``). The budget at which a doubling stops
+paying (3DContextNet's mean gain under ``--flat``) is where the curves flatten.
 
 ``ablation``: the rows of Table 4 (``contextnet3d.train.experiments.ABLATION_ROWS``:
 the three switches on tiny_semseg) and PointNet, each trained on the demo's blocks
-with the demo's recipe for the same budget, each scored on every point of the
-held-out area. The last row is the demo's 3DContextNet.
+with the demo's recipe for the same number of steps (or seconds, ``--budget``),
+each scored on every point of the held-out area. The last 3DContextNet row is the
+demo's network.
 
 Results: OUT/study.json (every run's scores, steps, curves and machine) and
 Markdown tables on stdout, for docs/demo.md.
@@ -29,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from contextnet3d.demo.pipeline import (
-    POINTNET, DemoSettings, ModelSpec, curve, generate, label_test_area, machine, prepare_blocks, run_demo, scores, train,
+    POINTNET, DemoSettings, ModelSpec, Recipe, curve, generate, label_test_area, machine, prepare_blocks, run_demo, scores, train,
 )  # fmt: skip
 from contextnet3d.s3dis.room import CLASSES
 from contextnet3d.train.experiments import ABLATION_ROWS, row_folder
@@ -49,15 +52,21 @@ def _demo_summary(report: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def budget_study(out: Path, budgets: list[float], seeds: list[int]) -> list[dict[str, Any]]:
-    """One whole demo run per (budget, seed)."""
+def budget_study(
+    out: Path, budgets: list[float], seeds: list[int], *, in_steps: bool, evaluations: int
+) -> list[dict[str, Any]]:  # fmt: skip
+    """One whole demo run per (budget, seed); a budget is steps or seconds;
+    ``evaluations`` validations on the held-out blocks draw each run's curve."""
     rows = []
+    unit = "steps" if in_steps else "s"
     for budget in budgets:
         for seed in seeds:
-            folder = out / f"budget_{budget:g}" if seed == 0 else out / f"budget_{budget:g}_seed_{seed}"
-            report = run_demo(DemoSettings(out=folder, budget_s=budget, seed=seed, progress=False))
-            rows.append({"budget_s": budget, "seed": seed, **_demo_summary(report)})
-            print(f"budget {budget:g} s seed {seed}: {report['miou']}", flush=True)
+            folder = out / f"{unit}_{budget:g}_seed_{seed}"
+            length = {"steps": int(budget)} if in_steps else {"budget_s": budget}
+            recipe = Recipe(evaluations=evaluations)
+            report = run_demo(DemoSettings(out=folder, seed=seed, progress=False, recipe=recipe, **length))  # type: ignore[arg-type]
+            rows.append({"budget": budget, "unit": unit, "seed": seed, **_demo_summary(report)})
+            print(f"{budget:g} {unit} seed {seed}: {report['miou']}", flush=True)
     return rows
 
 
@@ -69,18 +78,23 @@ def _spread(values: list[float]) -> str:
 
 def print_budgets(rows: list[dict[str, Any]], flat: float) -> None:
     labels = list(rows[0]["miou"])
-    print("| budget | seeds | " + " | ".join(f"{m} mIoU" for m in labels) + " | " + " | ".join(f"{m} steps" for m in labels) + " |")
+    unit = rows[0]["unit"]
+    print(
+        "| budget | seeds | " + " | ".join(f"{m} mIoU" for m in labels) + " | "
+        + " | ".join(f"{m} steps / training s" for m in labels) + " |"
+    )  # fmt: skip
     print("| --- " * (2 + 2 * len(labels)) + "|")
     means = []
-    for budget in sorted({r["budget_s"] for r in rows}):
-        group = [r for r in rows if r["budget_s"] == budget]
+    for budget in sorted({r["budget"] for r in rows}):
+        group = [r for r in rows if r["budget"] == budget]
         mious = [_spread([r["miou"][m] for r in group]) for m in labels]
-        steps = [" / ".join(str(r["steps"][m]) for r in group) for m in labels]
-        print(f"| {budget:g} s | {' '.join(str(r['seed']) for r in group)} | " + " | ".join(mious) + " | " + " | ".join(steps) + " |")
+        spent = [" / ".join(f"{r['steps'][m]} in {r['train_seconds'][m]:.0f} s" for r in group) for m in labels]
+        seeds = " ".join(str(r["seed"]) for r in group)
+        print(f"| {budget:g} {unit} | {seeds} | " + " | ".join(mious) + " | " + " | ".join(spent) + " |")
         means.append((budget, statistics.mean(r["miou"][labels[0]] for r in group)))
     for (b0, m0), (b1, m1) in zip(means, means[1:]):
         if m1 - m0 < flat:
-            print(f"flat: {b0:g} s -> {b1:g} s gains {m1 - m0:+.3f} mean {labels[0]} mIoU (under {flat})")
+            print(f"flat: {b0:g} -> {b1:g} {unit} gains {m1 - m0:+.3f} mean {labels[0]} mIoU (under {flat})")
             break
 
 
@@ -106,7 +120,7 @@ def ablation_study(settings: DemoSettings) -> list[dict[str, Any]]:
         rooms, predictions = label_test_area(settings, raw, [trained])
         scored = scores(rooms, predictions[spec.label])
         row = {
-            "row": spec.label, "options": spec.options, "budget_s": budget, "seed": seed,
+            "row": spec.label, "options": spec.options, "budget_s": budget, "budget_steps": settings.steps, "seed": seed,
             "miou": scored["miou"], "overall_accuracy": scored["overall_accuracy"],
             "per_class_iou": scored["per_class_iou"], "steps": trained["steps"],
             "train_seconds": trained["train_seconds"], "threads": trained["threads"],
@@ -122,11 +136,14 @@ def ablation_study(settings: DemoSettings) -> list[dict[str, Any]]:
 
 def print_ablation(rows: list[dict[str, Any]]) -> None:
     base = rows[0]["miou"]
-    print("| row | steps | mIoU (every held-out point) | vs baseline | OA | held-out block mIoU per validation |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| row | steps | training s | mIoU (every held-out point) | vs baseline | OA | held-out block mIoU per validation |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         held_out = " ".join(f"{v:.2f}" for _, v in r["curve"])
-        print(f"| {r['row']} | {r['steps']} | {r['miou']:.3f} | {r['miou'] - base:+.3f} | {r['overall_accuracy']:.3f} | {held_out} |")
+        print(
+            f"| {r['row']} | {r['steps']} | {r['train_seconds']:.0f} | {r['miou']:.3f} | {r['miou'] - base:+.3f} "
+            f"| {r['overall_accuracy']:.3f} | {held_out} |"
+        )  # fmt: skip
     print()
     print("| class | " + " | ".join(r["row"] for r in rows) + " |")
     print("| --- " * (1 + len(rows)) + "|")
@@ -139,24 +156,36 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/synthetic_rooms"))
     studies = parser.add_subparsers(dest="study", required=True)
     budgets = studies.add_parser("budgets", help="one whole demo run per (budget, seed)")
-    budgets.add_argument("--budgets", type=float, nargs="+", default=[240.0, 480.0, 960.0])
+    lengths = budgets.add_mutually_exclusive_group(required=True)
+    lengths.add_argument("--steps", type=int, nargs="+", help="training steps per model")
+    lengths.add_argument("--budgets", type=float, nargs="+", help="training seconds per model (the demo's --budget)")
     budgets.add_argument("--seeds", type=int, nargs="+", default=[0])
+    budgets.add_argument("--evaluations", type=int, default=Recipe().evaluations,
+                         help="validations on the held-out blocks per run (the curve's points; the demo's by default)")  # fmt: skip
     budgets.add_argument("--flat", type=float, default=0.01, help="a doubling gaining less mIoU than this counts as flat")
     ablation = studies.add_parser("ablation", help="Table 4's rows and PointNet on the demo's blocks")
-    ablation.add_argument("--budget", type=float, default=240.0)
+    ablation_length = ablation.add_mutually_exclusive_group()
+    ablation_length.add_argument("--steps", type=int, default=2500, help="training steps per row (default 2500)")
+    ablation_length.add_argument("--budget", type=float, default=None, help="training seconds per row instead")
     ablation.add_argument("--seed", type=int, default=0)
     ablation.add_argument("--quick", action="store_true", help="the demo's --quick data and budget: a smoke run, not a measurement")
     args = parser.parse_args()
     out = args.out / args.study
     out.mkdir(parents=True, exist_ok=True)
     if args.study == "budgets":
-        rows = budget_study(out, sorted(args.budgets), args.seeds)
+        in_steps = args.steps is not None
+        rows = budget_study(
+            out, sorted(args.steps if in_steps else args.budgets), args.seeds, in_steps=in_steps,
+            evaluations=args.evaluations,
+        )  # fmt: skip
         print_budgets(rows, args.flat)
     else:
         if args.quick:
             settings = DemoSettings.quick_run(out, seed=args.seed, progress=False)
-        else:
+        elif args.budget is not None:
             settings = DemoSettings(out=out, budget_s=args.budget, seed=args.seed, progress=False)
+        else:
+            settings = DemoSettings(out=out, steps=args.steps, seed=args.seed, progress=False)
         rows = ablation_study(settings)
         print_ablation(rows)
     (out / "study.json").write_text(json.dumps(rows, indent=2) + "\n")

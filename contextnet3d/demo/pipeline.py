@@ -105,6 +105,9 @@ class DemoSettings:
     Attributes:
         out: the output folder.
         budget_s: training seconds per model (the same for both).
+        steps: train each model exactly this many steps instead, however long
+            they take (the longer study's footing: a step count is the same on
+            a busy machine as on an idle one); None: the steps ``budget_s`` allows.
         rooms_per_area: synthetic rooms in each area. 8: with 4 (8 training rooms)
             3DContextNet's held-out block mIoU peaked after about 1,900 steps and fell
             while its training loss went on down; twice the rooms cost seconds to
@@ -119,6 +122,7 @@ class DemoSettings:
 
     out: Path
     budget_s: float = 240.0
+    steps: int | None = None
     rooms_per_area: int = 8
     density: float = 600.0
     seed: int = 0
@@ -225,7 +229,8 @@ def _config(settings: DemoSettings, spec: ModelSpec, max_steps: int, eval_every:
         "augment": {"rotate": r.rotate},
         "run": {
             "seed": settings.seed, "device": "cpu", "precision": "fp32", "log_every": 10,
-            "eval_every": eval_every, "max_steps": max_steps, "max_seconds": settings.budget_s,
+            "eval_every": eval_every, "max_steps": max_steps,
+            "max_seconds": settings.budget_s if settings.steps is None else 0.0,
         },
     }  # fmt: skip
     merged = OmegaConf.merge(OmegaConf.structured(TrainConfig), OmegaConf.create(values))
@@ -297,7 +302,10 @@ def train(settings: DemoSettings, spec: ModelSpec, blocks: Path, *, report: Call
             step_time, threads = calibrate(settings, spec, blocks)  # the budget is the config's
         else:
             step_time, threads = calibrate(settings, spec, blocks)
-            max_steps = max(settings.recipe.warmup_steps + 1, int(settings.budget_s / step_time))
+            if settings.steps is not None:
+                max_steps = settings.steps
+            else:
+                max_steps = max(settings.recipe.warmup_steps + 1, int(settings.budget_s / step_time))
             train_blocks = len(S3DISBlocks(blocks, TRAIN_AREAS))
             steps_per_epoch = max(1, train_blocks // settings.recipe.batch_size)
             epochs = max(1, max_steps // steps_per_epoch)
@@ -414,7 +422,8 @@ def run_demo(settings: DemoSettings, *, report: Callable[[str], None] = print) -
     blocks = watch.run("prepare", lambda: prepare_blocks(settings, raw))
     trained = []
     for k, spec in enumerate(settings.models):
-        report(f"3/5 training {spec.label} ({spec.name}) for {settings.budget_s:.0f} s")
+        length = f"{settings.budget_s:.0f} s" if settings.steps is None else f"{settings.steps} steps"
+        report(f"3/5 training {spec.label} ({spec.name}) for {length}")
         trained.append(watch.run(f"train_{spec.name}", lambda spec=spec: train(settings, spec, blocks, report=report)))
         t = trained[-1]
         report(f"    {t['label']}: {t['steps']} steps in {t['train_seconds']:.0f} s, {t['parameters']:,} parameters")
@@ -467,6 +476,7 @@ def run_demo(settings: DemoSettings, *, report: Callable[[str], None] = print) -
         },
         "recipe": asdict(settings.recipe),
         "budget_s": settings.budget_s,
+        "steps": settings.steps,
         "quick": settings.quick,
         "seed": settings.seed,
         "machine": machine(),
