@@ -98,20 +98,27 @@ def print_budgets(rows: list[dict[str, Any]], flat: float) -> None:
             break
 
 
-def ablation_specs() -> list[ModelSpec]:
-    """Table 4's rows on the demo's 3DContextNet (tiny_semseg), then PointNet."""
-    rows = [ModelSpec(name, "tiny_semseg", dict(switches), run_name=row_folder(name)) for name, switches in ABLATION_ROWS.items()]
-    return [*rows, POINTNET]
+def ablation_specs(rows: list[str] | None = None) -> list[ModelSpec]:
+    """Table 4's rows on the demo's 3DContextNet (tiny_semseg), then PointNet;
+    ``rows`` keeps those named (all when None), in the table's order."""
+    specs = [ModelSpec(name, "tiny_semseg", dict(switches), run_name=row_folder(name)) for name, switches in ABLATION_ROWS.items()]
+    specs.append(POINTNET)
+    if rows is None:
+        return specs
+    unknown = sorted(set(rows) - {s.label for s in specs})
+    if unknown:
+        raise SystemExit(f"no rows named {unknown}; the rows are {[s.label for s in specs]}")
+    return [s for s in specs if s.label in rows]
 
 
-def ablation_study(settings: DemoSettings) -> list[dict[str, Any]]:
+def ablation_study(settings: DemoSettings, rows_wanted: list[str] | None = None) -> list[dict[str, Any]]:
     """Every row trained on the same blocks for the same budget and scored on every
     point of the held-out area; a finished row is read back from OUT/rows/."""
     out, budget, seed = settings.out, settings.budget_s, settings.seed
     raw = generate(settings)
     blocks = prepare_blocks(settings, raw)
     rows = []
-    for spec in ablation_specs():
+    for spec in ablation_specs(rows_wanted):
         done = out / "rows" / f"{spec.folder}.json"
         if done.is_file():
             rows.append(json.loads(done.read_text()))
@@ -168,6 +175,8 @@ def main() -> None:
     ablation_length.add_argument("--steps", type=int, default=2500, help="training steps per row (default 2500)")
     ablation_length.add_argument("--budget", type=float, default=None, help="training seconds per row instead")
     ablation.add_argument("--seed", type=int, default=0)
+    ablation.add_argument("--rows", nargs="+", metavar="NAME",
+                          help="only the rows of these names (default: all)")  # fmt: skip
     ablation.add_argument("--quick", action="store_true", help="the demo's --quick data and budget: a smoke run, not a measurement")
     args = parser.parse_args()
     out = args.out / args.study
@@ -186,7 +195,7 @@ def main() -> None:
             settings = DemoSettings(out=out, budget_s=args.budget, seed=args.seed, progress=False)
         else:
             settings = DemoSettings(out=out, steps=args.steps, seed=args.seed, progress=False)
-        rows = ablation_study(settings)
+        rows = ablation_study(settings, args.rows)
         print_ablation(rows)
     (out / "study.json").write_text(json.dumps(rows, indent=2) + "\n")
 
