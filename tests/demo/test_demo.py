@@ -118,3 +118,20 @@ def test_a_bad_budget_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[s
 
     assert main(["demo", "--quick", "--out", str(tmp_path / "x"), "--budget", "0"]) == 2
     assert "--budget" in capsys.readouterr().err
+
+
+def test_a_step_budget_trains_each_model_exactly_that_many_steps_in_its_own_folder(tmp_path: Path) -> None:
+    # The longer study's footing (benchmarks/synthetic_rooms.py): a step count,
+    # the same on a busy machine as on an idle one; two specs of one preset
+    # (ablation rows) train in their own run folders.
+    from contextnet3d.demo.pipeline import DemoSettings, ModelSpec, generate, prepare_blocks, train
+
+    settings = DemoSettings.quick_run(tmp_path / "out", steps=4, progress=False)
+    blocks = prepare_blocks(settings, generate(settings))
+    plain = ModelSpec("Baseline", "tiny_semseg", {"local_cues": False, "global_cues": False}, run_name="baseline")
+    full = ModelSpec("Full", "tiny_semseg")
+    for spec in (plain, full):
+        trained = train(settings, spec, blocks, report=lambda line: None)
+        assert trained["steps"] == trained["planned_steps"] == 4
+        assert (tmp_path / "out" / "runs" / spec.folder / "results.json").is_file()
+    assert sorted(p.name for p in (tmp_path / "out" / "runs").iterdir()) == ["baseline", "tiny_semseg"]
