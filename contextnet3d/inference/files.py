@@ -274,6 +274,7 @@ def open_source(path: Path, class_names: list[str], label_map: LabelMap | None) 
     classes (:func:`input_truth`), and the truth's note: a scan file streamed by
     ``SceneReader``; an S3DIS room (folder or ``.room``) read whole and served in
     chunks."""
+    note: str | None
     if path.is_file() and path.suffix != ".room":
         rule, note = truth_rule(False, class_names, label_map)
         source = SceneReaderSource(path, truth=rule)
@@ -307,6 +308,7 @@ def label_file_tiled(
         las_copy: write the labelled copy of LAS/LAZ input.
         label_map: the map of scan files' labels (see :func:`label_files`).
     """
+    note: str | None
     if source is None:
         source, note = open_source(path, predictor.class_names, label_map)
     else:

@@ -75,6 +75,12 @@ class PredictOptions:
             frame[name] = given if given is not None else recorded if recorded is not None else default
         return dataclasses.replace(self, **frame)
 
+    def frame(self) -> tuple[Features, float]:
+        """``(features, block_size)`` of options resolved by :meth:`for_predictor`."""
+        if self.features is None or self.block_size is None:
+            raise RuntimeError("PredictOptions.frame() of options not resolved by for_predictor")
+        return self.features, self.block_size
+
     def cover(self, num_point: int) -> CoverOptions:
         block_size = UNRECORDED_BLOCK_SIZE if self.block_size is None else self.block_size
         return CoverOptions(block_size=block_size, stride=self.stride, num_point=num_point, seed=self.seed)
@@ -190,6 +196,7 @@ def accumulate_probabilities(
     from tqdm.auto import tqdm
 
     options = options.for_predictor(predictor)
+    features, block_size = options.frame()
     cover = cover_scene(arrays.xy64, grid_maxima, options.cover(predictor.num_point), core=core)
     n_points, n_classes = len(arrays.xyz), predictor.num_classes
     sums = np.zeros((n_points, n_classes), dtype=np.float64)
@@ -205,7 +212,7 @@ def accumulate_probabilities(
         take = np.minimum(np.arange(start, start + batch), cover.num_passes - 1)
         points, index, weight = pass_batch(
             arrays.xyz, arrays.rgb, feature_maxima, cover.pass_points[take], cover.pass_weights[take], origins[take],
-            block_size=options.block_size, channels=predictor.channels, features=options.features,
+            block_size=block_size, channels=predictor.channels, features=features,
         )  # fmt: skip
         probabilities = predictor.probabilities(torch.from_numpy(points)).numpy()
         real = stop - start

@@ -201,7 +201,7 @@ def predict_tiled(
     # rounding is monotonic, so that is the rounded extent.
     feature_maxima = extent.astype(np.float32).astype(np.float64)
     side = tile_side(tile_size, options.stride)
-    margin = options.block_size + options.stride
+    margin = options.frame()[1] + options.stride
     tiles_x, tiles_y = (int(math.floor(float(v) / side)) + 1 for v in grid_maxima)
     work_dir.mkdir(parents=True, exist_ok=True)
     try:

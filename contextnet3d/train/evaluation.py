@@ -114,7 +114,9 @@ def score_whole_rooms(
     from contextnet3d.metrics import ConfusionMatrix
     from contextnet3d.s3dis import read_room_file
 
-    if task.config.task != "semseg":
+    from contextnet3d.train.tasks import SemanticSegmentation
+
+    if not isinstance(task, SemanticSegmentation):
         raise ValueError(f"--whole-rooms scores S3DIS semantic segmentation, not a {task.config.task!r} run")
     rooms = sorted((Path(rooms_dir) / f"Area_{area}").glob("*.room"))
     if not rooms:
