@@ -5,6 +5,7 @@ the paper's ablation table trained the demo's way.
     python benchmarks/synthetic_rooms.py budgets --steps 2500 5000 10000 --seeds 0 1 2
     python benchmarks/synthetic_rooms.py budgets --budgets 240 480       # seconds, as the demo
     python benchmarks/synthetic_rooms.py ablation --steps 2500
+    python benchmarks/synthetic_rooms.py curves --png curves.png --runs "PointNet=OUT/ablation/runs/pointnet_semseg" ...
 
 ``budgets``: each (budget, seed) is one whole demo run (the demo's rooms, blocks and
 recipe; only the length and the seed change; the seed draws the rooms and the
@@ -18,6 +19,9 @@ the three switches on tiny_semseg) and PointNet, each trained on the demo's bloc
 with the demo's recipe for the same number of steps (or seconds, ``--budget``),
 each scored on every point of the held-out area. The last 3DContextNet row is the
 demo's network.
+
+``curves``: the training loss and held-out block mIoU of run folders against the
+step, one line each, as a PNG (docs/images/).
 
 Results: OUT/study.json (every run's scores, steps, curves and machine) and
 Markdown tables on stdout, for docs/demo.md.
@@ -178,7 +182,16 @@ def main() -> None:
     ablation.add_argument("--rows", nargs="+", metavar="NAME",
                           help="only the rows of these names (default: all)")  # fmt: skip
     ablation.add_argument("--quick", action="store_true", help="the demo's --quick data and budget: a smoke run, not a measurement")
+    curves = studies.add_parser("curves", help="the loss and held-out curves of run folders, against the step")
+    curves.add_argument("--runs", nargs="+", required=True, metavar="LABEL=RUN", help="a label and a run folder")
+    curves.add_argument("--png", type=Path, required=True)
     args = parser.parse_args()
+    if args.study == "curves":
+        from contextnet3d.demo.figures import training_curves
+
+        runs = dict(item.split("=", 1) for item in args.runs)
+        training_curves(args.png, {label: curve(Path(run)) for label, run in runs.items()}, against="steps")
+        return
     out = args.out / args.study
     out.mkdir(parents=True, exist_ok=True)
     if args.study == "budgets":

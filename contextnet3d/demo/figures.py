@@ -91,24 +91,29 @@ def legend(path: Path) -> Path:
     return path
 
 
-def training_curves(path: Path, curves: Mapping[str, Mapping[str, Sequence[Sequence[float]]]]) -> Path:
-    """Training loss and held-out block mIoU against wall seconds, one line per model.
+def training_curves(
+    path: Path, curves: Mapping[str, Mapping[str, Sequence[Sequence[float]]]], *, against: str = "seconds"
+) -> Path:  # fmt: skip
+    """Training loss and held-out block mIoU, one line per model.
 
     Args:
         path: the PNG to write.
         curves: model name -> ``{"loss": [[seconds, step, value], ...], "miou": [...]}``.
+        against: the x axis: ``seconds`` (wall time, the demo's budget) or ``steps``
+            (the same on a busy machine as on an idle one).
     """
     plt = _pyplot()
+    x = 0 if against == "seconds" else 1
     fig, (left, right) = plt.subplots(1, 2, figsize=(10.0, 3.6))
     for name, curve in curves.items():
         if curve["loss"]:
-            left.plot([p[0] for p in curve["loss"]], [p[2] for p in curve["loss"]], label=name)
+            left.plot([p[x] for p in curve["loss"]], [p[2] for p in curve["loss"]], label=name, linewidth=0.8)
         if curve["miou"]:
-            right.plot([p[0] for p in curve["miou"]], [p[2] for p in curve["miou"]], marker="o", label=name)
+            right.plot([p[x] for p in curve["miou"]], [p[2] for p in curve["miou"]], marker="o", label=name)
     left.set_ylabel("training loss (class-weighted)")
     right.set_ylabel("held-out block mIoU")
     for ax in (left, right):
-        ax.set_xlabel("seconds since the run started")
+        ax.set_xlabel("seconds since the run started" if x == 0 else "training step")
         ax.grid(alpha=0.3)
         ax.legend()
     fig.tight_layout()
