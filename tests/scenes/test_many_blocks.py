@@ -1,8 +1,9 @@
 """Files of many read blocks: uncompressed LAS and binary PLY are read in
-blocks of about 4 MiB, decoded in parallel in runs of points, a whole scene
-in two passes over the file. These files span several blocks (and runs), so
-the block and run boundaries, chunks that do not fall on them, and a file
-cut in a later block are checked against laspy and plyfile."""
+blocks of about 4 MiB, decoded in parallel in runs of points (a whole PLY
+scene: in parallel parts of about 512 KiB, each read at its own offset),
+a whole scene in two passes. These files span several blocks (and runs and
+parts), so the boundaries, chunks that do not fall on them, and a file cut
+in a later block are checked against laspy and plyfile."""
 
 from __future__ import annotations
 
@@ -79,6 +80,28 @@ def test_ply_of_many_blocks(tmp_path: Path, byte_order: str, coordinate: str) ->
     rgb = np.column_stack([data["red"], data["green"], data["blue"]])
     check_scene(tmp_path / "big.ply", xyz, rgb, data["label"])
     check_chunks(tmp_path / "big.ply", xyz, rgb, data["label"])
+
+
+@pytest.mark.parametrize("byte_order", ["<", ">"])
+@pytest.mark.parametrize("fields", ["side by side", "shuffled"])
+def test_ply_of_many_blocks_in_any_field_order_with_ushort_colour(tmp_path: Path, byte_order: str, fields: str) -> None:
+    """x, y, z and red, green, blue side by side are decoded by a layout cut
+    for them, any other order by the general one: both against plyfile."""
+    rng = np.random.default_rng(13)
+    layout = {
+        "side by side": [("x", "f8"), ("y", "f8"), ("z", "f8"), ("red", "u2"), ("green", "u2"), ("blue", "u2"), ("label", "u1")],
+        "shuffled": [("label", "u1"), ("z", "f8"), ("blue", "u2"), ("x", "f8"), ("green", "u2"), ("intensity", "f4"), ("red", "u2"), ("y", "f8")],
+    }[fields]
+    data = np.zeros(N, dtype=layout)
+    data["x"], data["y"], data["z"] = rng.uniform(300_000, 300_500, N), rng.uniform(4_000_000, 4_000_500, N), rng.uniform(10, 60, N)
+    for channel in ("red", "green", "blue"):
+        data[channel] = rng.integers(0, 65536, N)
+    data["label"] = rng.integers(0, 13, N)
+    plyfile.PlyData([plyfile.PlyElement.describe(data, "vertex")], byte_order=byte_order).write(str(tmp_path / "big.ply"))
+    reference = plyfile.PlyData.read(str(tmp_path / "big.ply"))["vertex"].data
+    xyz = np.column_stack([reference["x"], reference["y"], reference["z"]]).astype(np.float64)
+    rgb = np.round(np.column_stack([reference["red"], reference["green"], reference["blue"]]) / 257.0).astype(np.uint8)
+    check_scene(tmp_path / "big.ply", xyz, rgb, reference["label"])
 
 
 def test_las_of_many_blocks(tmp_path: Path) -> None:

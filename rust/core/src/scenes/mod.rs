@@ -195,14 +195,28 @@ impl Extent {
             .reduce(|| Extent::EMPTY, Extent::merge)
     }
 
-    #[inline]
+    #[inline(always)]
     pub(crate) fn add(&mut self, p: [f64; 3]) {
-        for axis in 0..3 {
-            // min/max skip NaN; the flag catches it and infinities.
-            self.low[axis] = self.low[axis].min(p[axis]);
-            self.high[axis] = self.high[axis].max(p[axis]);
-        }
+        self.widen(p);
         self.finite &= p[0].is_finite() & p[1].is_finite() & p[2].is_finite();
+    }
+
+    /// Widens the corners to `p`, leaving the finite flag to the caller
+    /// (see [`Extent::add`]).
+    #[inline(always)]
+    pub(crate) fn widen(&mut self, p: [f64; 3]) {
+        for axis in 0..3 {
+            // Plain comparisons (one instruction each; f64::min's NaN rule
+            // costs several): a NaN may or may not reach the corners, but
+            // the finite flag catches it, and corners are used only where
+            // every point is finite.
+            if p[axis] < self.low[axis] {
+                self.low[axis] = p[axis];
+            }
+            if p[axis] > self.high[axis] {
+                self.high[axis] = p[axis];
+            }
+        }
     }
 
     /// The offset a scene of these points shifts by: their minimum, where

@@ -585,20 +585,20 @@ impl PlyStream {
     }
 
     /// Every vertex into `out` in one pass over the file, then shifted in
-    /// memory (see `records::fill_unshifted`): the offset, or `None` where
-    /// a point is bad (non-finite, or an extent float32 cannot hold).
+    /// memory (see `records::read_unshifted_at`): the offset, or `None`
+    /// where a point is bad (non-finite, or an extent float32 cannot hold).
     pub(crate) fn read_in_one_pass(&mut self, columns: &DirectColumns, out: &mut super::ColumnsMut<'_>) -> Result<Option<[f64; 3]>> {
         let rows = out.xyz.len();
         let (start, stride) = (self.position, columns.stride);
-        let (mut filled, mut extent) = (0, super::Extent::EMPTY);
-        let mut buffers = std::mem::take(&mut self.buffers);
-        let read = records::read_blocks(&mut self.reader, rows, stride, &mut buffers, |block| records::fill_unshifted(columns, block, out, &mut filled, &mut extent));
-        self.buffers = buffers;
-        let got = read.map_err(|e| Error::io(&self.path, e))?;
-        self.position = start + got;
-        if got < (rows * stride) as u64 {
-            return Err(self.ends_early("vertex", got / stride as u64, self.vertex.count));
-        }
+        let read = columns.read_unshifted_at(self.reader.get_ref(), start, out).map_err(|e| Error::io(&self.path, e))?;
+        let extent = match read {
+            records::RecordsRead::Whole(extent) => extent,
+            records::RecordsRead::Short(got) => {
+                self.position = start + got;
+                return Err(self.ends_early("vertex", got / stride as u64, self.vertex.count));
+            }
+        };
+        self.position = start + (rows * stride) as u64;
         self.remaining = 0;
         let Some(offset) = extent.offset() else { return Ok(None) };
         records::shift_in_place(out, offset);
@@ -717,6 +717,7 @@ impl PlyStream {
 
 /// Where x, y, z, the colour and the label lie in a fixed-size binary row
 /// whose colour and label need no check (see `PlyStream::direct_columns`).
+#[derive(Clone, Copy)]
 pub(crate) struct DirectColumns {
     stride: usize,
     xyz: [(usize, Scalar); 3],
@@ -737,6 +738,104 @@ impl DirectColumns {
     fn f32_at(&self, row: &[u8], at: usize) -> f64 {
         let raw: [u8; 4] = row[at..at + 4].try_into().expect("4 bytes");
         f64::from(if self.little { f32::from_le_bytes(raw) } else { f32::from_be_bytes(raw) })
+    }
+}
+
+impl DirectColumns {
+    /// [`records::read_unshifted_at`] with these columns, through a
+    /// [`ContiguousColumns`] where the row allows one.
+    fn read_unshifted_at(&self, file: &File, start: u64, out: &mut super::ColumnsMut<'_>) -> std::io::Result<records::RecordsRead> {
+        let [(ax, kx), (ay, ky), (az, kz)] = self.xyz;
+        let (size, double) = match (kx, ky, kz) {
+            (Scalar::F64, Scalar::F64, Scalar::F64) => (8, true),
+            (Scalar::F32, Scalar::F32, Scalar::F32) => (4, false),
+            _ => return records::read_unshifted_at(file, start, self, out),
+        };
+        let rgb = match self.rgb {
+            None => Some(None),
+            Some(([r, g, b], sixteen)) => {
+                let step = if sixteen { 2 } else { 1 };
+                (g == r + step && b == g + step).then_some(Some((r, sixteen)))
+            }
+        };
+        let (Some(rgb), true) = (rgb, ay == ax + size && az == ay + size) else {
+            return records::read_unshifted_at(file, start, self, out);
+        };
+        let stride = self.stride;
+        let label = self.label;
+        match (double, self.little) {
+            (true, true) => records::read_unshifted_at(file, start, &ContiguousColumns::<true, true> { stride, xyz: ax, rgb, label }, out),
+            (true, false) => records::read_unshifted_at(file, start, &ContiguousColumns::<true, false> { stride, xyz: ax, rgb, label }, out),
+            (false, true) => records::read_unshifted_at(file, start, &ContiguousColumns::<false, true> { stride, xyz: ax, rgb, label }, out),
+            (false, false) => records::read_unshifted_at(file, start, &ContiguousColumns::<false, false> { stride, xyz: ax, rgb, label }, out),
+        }
+    }
+}
+
+/// The usual row of [`DirectColumns`]: x, y, z one after the other, all
+/// float64 (`DOUBLE`) or all float32, in one byte order (`LITTLE`), and red,
+/// green, blue one after the other. Type and byte order are fixed at
+/// compile time and each field group is cut from the row in one piece, so
+/// the per-point decode has no branch on either and one bounds check per
+/// group (the general layout's were most of a big file's decode time).
+#[derive(Clone, Copy)]
+struct ContiguousColumns<const DOUBLE: bool, const LITTLE: bool> {
+    stride: usize,
+    /// The byte offset of x.
+    xyz: usize,
+    /// The byte offset of red, and whether the colour is ushort (÷257).
+    rgb: Option<(usize, bool)>,
+    label: Option<usize>,
+}
+
+impl<const DOUBLE: bool, const LITTLE: bool> records::RecordLayout for ContiguousColumns<DOUBLE, LITTLE> {
+    fn record_len(&self) -> usize {
+        self.stride
+    }
+
+    #[inline(always)]
+    fn xyz(&self, row: &[u8]) -> [f64; 3] {
+        if DOUBLE {
+            let raw: &[u8; 24] = row[self.xyz..self.xyz + 24].try_into().expect("24 bytes");
+            let value = |k: usize| {
+                let bytes: [u8; 8] = raw[8 * k..8 * k + 8].try_into().expect("8 bytes");
+                if LITTLE { f64::from_le_bytes(bytes) } else { f64::from_be_bytes(bytes) }
+            };
+            [value(0), value(1), value(2)]
+        } else {
+            let raw: &[u8; 12] = row[self.xyz..self.xyz + 12].try_into().expect("12 bytes");
+            let value = |k: usize| {
+                let bytes: [u8; 4] = raw[4 * k..4 * k + 4].try_into().expect("4 bytes");
+                f64::from(if LITTLE { f32::from_le_bytes(bytes) } else { f32::from_be_bytes(bytes) })
+            };
+            [value(0), value(1), value(2)]
+        }
+    }
+
+    fn has_rgb(&self) -> bool {
+        self.rgb.is_some()
+    }
+
+    #[inline(always)]
+    fn rgb(&self, row: &[u8]) -> [u8; 3] {
+        match self.rgb {
+            None => [0; 3],
+            Some((at, false)) => row[at..at + 3].try_into().expect("3 bytes"),
+            Some((at, true)) => {
+                let raw: &[u8; 6] = row[at..at + 6].try_into().expect("6 bytes");
+                let value = |k: usize| records::sixteen_to_eight(if LITTLE { u16::from_le_bytes([raw[2 * k], raw[2 * k + 1]]) } else { u16::from_be_bytes([raw[2 * k], raw[2 * k + 1]]) });
+                [value(0), value(1), value(2)]
+            }
+        }
+    }
+
+    fn has_labels(&self) -> bool {
+        self.label.is_some()
+    }
+
+    #[inline(always)]
+    fn label(&self, row: &[u8]) -> u8 {
+        self.label.map_or(0, |at| row[at])
     }
 }
 

@@ -8,8 +8,8 @@
 //! `two_pass.rs`), never through a float64 copy of the points: fresh memory
 //! is paid for in page faults at every read of a scan. LAS: the minimum
 //! corner from one pass over the file ([`block_extent`]), then
-//! [`fill_shifted`] on a second; PLY: [`fill_unshifted`] on one pass, then
-//! [`shift_in_place`] in memory.
+//! [`fill_shifted`] on a second; PLY: [`read_unshifted_at`] on one pass
+//! (positional reads in parallel parts), then [`shift_in_place`] in memory.
 
 use std::io::Read;
 
@@ -141,8 +141,14 @@ const TASK_POINTS: usize = 1 << 13;
 /// tasks write, one a task; an absent column gives empty runs, so every task
 /// still has one of each.
 fn task_runs<T>(column: Option<&mut [T]>, range: std::ops::Range<usize>, tasks: usize) -> Vec<&mut [T]> {
+    runs(column, range, TASK_POINTS, tasks)
+}
+
+/// A column's part `range` cut into runs of `points`, one a task (see
+/// [`task_runs`]).
+fn runs<T>(column: Option<&mut [T]>, range: std::ops::Range<usize>, points: usize, tasks: usize) -> Vec<&mut [T]> {
     let mut runs: Vec<&mut [T]> = match column {
-        Some(column) => column[range].chunks_mut(TASK_POINTS).collect(),
+        Some(column) => column[range].chunks_mut(points).collect(),
         None => Vec::new(),
     };
     runs.resize_with(tasks, Default::default);
@@ -183,50 +189,125 @@ pub(crate) fn fill_shifted(layout: &impl RecordLayout, block: &[u8], offset: [f6
         });
 }
 
-/// The first of a one-file-pass scene's two passes: writes a block's points
-/// into `out` after the `filled` already there, not shifted yet (the
-/// minimum is not known before the last point), and widens `extent` by
-/// them. x and y go to `xy64` as they are; z, a float64 too, is parked in
-/// the 8 bytes of `xyz`'s first two float32 as its raw bits (integers: no
-/// float32 value is made of them). [`shift_in_place`] then finishes.
-pub(crate) fn fill_unshifted(layout: &impl RecordLayout, block: &[u8], out: &mut super::ColumnsMut<'_>, filled: &mut usize, extent: &mut super::Extent) {
-    let stride = layout.record_len();
-    let n = (block.len() / stride).min(out.xyz.len() - *filled);
-    let range = *filled..*filled + n;
-    *filled += n;
-    let block = &block[..n * stride];
-    let tasks = n.div_ceil(TASK_POINTS);
-    let mut rgb = task_runs(out.rgb.as_deref_mut(), range.clone(), tasks);
-    let mut labels = task_runs(out.labels.as_deref_mut(), range.clone(), tasks);
-    let bits: &mut [[u32; 3]] = bytemuck::cast_slice_mut(&mut out.xyz[range.clone()]);
-    let block_extent = block
-        .par_chunks(stride * TASK_POINTS)
-        .zip(bits.par_chunks_mut(TASK_POINTS))
-        .zip(out.xy64[range].par_chunks_mut(TASK_POINTS))
-        .zip(rgb.par_iter_mut().zip(labels.par_iter_mut()))
-        .map(|(((records, bits), xy64), (rgb, labels))| {
-            let mut extent = super::Extent::EMPTY;
-            for (k, record) in records.chunks_exact(stride).enumerate() {
-                let p = layout.xyz(record);
-                extent.add(p);
-                let z = p[2].to_bits();
-                bits[k] = [z as u32, (z >> 32) as u32, 0];
-                xy64[k] = [p[0], p[1]];
-            }
-            for (out, record) in rgb.iter_mut().zip(records.chunks_exact(stride)) {
-                *out = layout.rgb(record);
-            }
-            for (out, record) in labels.iter_mut().zip(records.chunks_exact(stride)) {
-                *out = layout.label(record);
-            }
-            extent
+/// Bytes of records one task of [`read_unshifted_at`] reads and decodes at
+/// a time: small enough to stay in a core's L2 cache between the read and
+/// the decode, large enough that the reads are few.
+const PART_BYTES: usize = 512 << 10;
+
+/// What [`read_unshifted_at`] found.
+pub(crate) enum RecordsRead {
+    /// Every record, and the extent of their points.
+    Whole(super::Extent),
+    /// The file ends this many bytes after the first record, before the last.
+    Short(u64),
+}
+
+impl RecordsRead {
+    /// Two parts' results as one: a short file is short where it first ends.
+    fn merge(a: std::io::Result<RecordsRead>, b: std::io::Result<RecordsRead>) -> std::io::Result<RecordsRead> {
+        Ok(match (a?, b?) {
+            (RecordsRead::Whole(a), RecordsRead::Whole(b)) => RecordsRead::Whole(super::Extent::merge(a, b)),
+            (RecordsRead::Short(a), RecordsRead::Short(b)) => RecordsRead::Short(a.min(b)),
+            (short @ RecordsRead::Short(_), _) | (_, short @ RecordsRead::Short(_)) => short,
         })
-        .reduce(|| super::Extent::EMPTY, super::Extent::merge);
-    *extent = super::Extent::merge(std::mem::replace(extent, super::Extent::EMPTY), block_extent);
+    }
+}
+
+/// The first of a one-file-pass scene's two passes: the `out.xyz.len()`
+/// records starting at byte `start` of `file`, written into `out`
+/// unshifted (the minimum is not known before the last point), and their
+/// extent. The records are cut into parts of about [`PART_BYTES`]; each
+/// parallel task reads its part with a positional read into a buffer of its
+/// own and decodes it straight into its slice of the columns, so the copy
+/// out of the page cache runs on every core, not in one reader thread.
+/// x and y go to `xy64` as they are; z, a float64 too, is parked in the 8
+/// bytes of `xyz`'s first two float32 as its raw bits (integers: no float32
+/// value is made of them). [`shift_in_place`] then finishes.
+///
+/// A file shorter than the records is found from its length before any
+/// read (and, should it shrink meanwhile, from a short read):
+/// [`RecordsRead::Short`], for the caller to report.
+pub(crate) fn read_unshifted_at(file: &std::fs::File, start: u64, layout: &(impl RecordLayout + Copy), out: &mut super::ColumnsMut<'_>) -> std::io::Result<RecordsRead> {
+    use std::os::unix::fs::FileExt;
+    let stride = layout.record_len();
+    let count = out.xyz.len();
+    let available = file.metadata()?.len().saturating_sub(start);
+    if available < (count as u64).saturating_mul(stride as u64) {
+        return Ok(RecordsRead::Short(available));
+    }
+    let part_rows = (PART_BYTES / stride).max(1);
+    let parts = count.div_ceil(part_rows);
+    let rgb = runs(out.rgb.as_deref_mut(), 0..count, part_rows, parts);
+    let labels = runs(out.labels.as_deref_mut(), 0..count, part_rows, parts);
+    let bits: &mut [[u32; 3]] = bytemuck::cast_slice_mut(&mut *out.xyz);
+    bits.par_chunks_mut(part_rows)
+        .zip(out.xy64.par_chunks_mut(part_rows))
+        .zip(rgb.into_par_iter().zip(labels.into_par_iter()))
+        .enumerate()
+        .map_init(Vec::new, |buffer: &mut Vec<u8>, (part, ((bits, xy64), (rgb, labels)))| {
+            let from = (part * part_rows * stride) as u64;
+            buffer.resize(bits.len() * stride, 0);
+            let mut got = 0;
+            while got < buffer.len() {
+                match file.read_at(&mut buffer[got..], start + from + got as u64) {
+                    Ok(0) => return Ok(RecordsRead::Short(from + got as u64)),
+                    Ok(n) => got += n,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) => return Err(e),
+                }
+            }
+            Ok(RecordsRead::Whole(decode_unshifted(layout, buffer, bits, xy64, rgb, labels)))
+        })
+        .reduce(|| Ok(RecordsRead::Whole(super::Extent::EMPTY)), RecordsRead::merge)
+}
+
+/// Decodes `records` into the columns' slices of the same length, unshifted
+/// (see [`read_unshifted_at`]): their extent. A file with colour and labels
+/// (the usual one) is decoded in one loop over its records.
+#[inline(always)]
+fn decode_unshifted(layout: &(impl RecordLayout + Copy), records: &[u8], bits: &mut [[u32; 3]], xy64: &mut [[f64; 2]], rgb: &mut [[u8; 3]], labels: &mut [u8]) -> super::Extent {
+    // A copy of its own: the compiler then keeps the layout's offsets in
+    // registers instead of reloading them at every point (through the
+    // reference it cannot tell that the column stores leave them alone).
+    let layout = *layout;
+    let stride = layout.record_len();
+    let mut extent = super::Extent::EMPTY;
+    // v - v is 0 for a finite v and NaN otherwise, and NaN stays in a sum:
+    // one check at the end instead of three a point.
+    let mut probe = 0.0f64;
+    let mut point = |record: &[u8], bits: &mut [u32; 3], xy64: &mut [f64; 2]| {
+        let p = layout.xyz(record);
+        extent.widen(p);
+        probe += (p[0] - p[0]) + (p[1] - p[1]) + (p[2] - p[2]);
+        let z = p[2].to_bits();
+        *bits = [z as u32, (z >> 32) as u32, 0];
+        *xy64 = [p[0], p[1]];
+    };
+    let whole = rgb.len() == xy64.len() && labels.len() == xy64.len();
+    let points = records.chunks_exact(stride).zip(bits.iter_mut()).zip(xy64.iter_mut());
+    if whole {
+        for (((record, bits), xy64), (rgb, label)) in points.zip(rgb.iter_mut().zip(labels.iter_mut())) {
+            point(record, bits, xy64);
+            *rgb = layout.rgb(record);
+            *label = layout.label(record);
+        }
+    } else {
+        for ((record, bits), xy64) in points {
+            point(record, bits, xy64);
+        }
+        for (out, record) in rgb.iter_mut().zip(records.chunks_exact(stride)) {
+            *out = layout.rgb(record);
+        }
+        for (out, record) in labels.iter_mut().zip(records.chunks_exact(stride)) {
+            *out = layout.label(record);
+        }
+    }
+    extent.finite = probe == 0.0;
+    extent
 }
 
 /// The second pass of a one-file-pass scene, in memory: every point that
-/// [`fill_unshifted`] wrote is shifted by `offset` in float64, then cast to
+/// [`read_unshifted_at`] wrote is shifted by `offset` in float64, then cast to
 /// float32 for `xyz` (the same values [`fill_shifted`] gives).
 pub(crate) fn shift_in_place(out: &mut super::ColumnsMut<'_>, offset: [f64; 3]) {
     let bits: &mut [[u32; 3]] = bytemuck::cast_slice_mut(&mut *out.xyz);
