@@ -29,6 +29,23 @@ def best_time(fn: Callable[[], object], *, repeat: int = 7, min_seconds: float =
     return best
 
 
+def interleaved_times(fns: dict[str, Callable[[], object]], *, repeat: int = 7, warm_up: bool = True) -> dict[str, list[float]]:
+    """Wall time of one call of each of `fns` in each of `repeat` rounds, the
+    calls of a round one after another (a warm-up round first): on a busy
+    machine the load drifts between rounds, and interleaving gives every
+    function the same drift. Compare best with best and median with median."""
+    if warm_up:
+        for fn in fns.values():
+            fn()
+    times: dict[str, list[float]] = {name: [] for name in fns}
+    for _ in range(repeat):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
+    return times
+
+
 def machine() -> str:
     """One line naming the CPU, core count and Python, for the record."""
     model = platform.processor() or "unknown CPU"

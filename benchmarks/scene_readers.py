@@ -4,7 +4,8 @@
 
 Writes a LAS (point format 3: colour, GPS time; UTM-sized offsets) with
 laspy and a binary little-endian PLY (double x y z, uchar colour, a label)
-with plyfile, then times, best of a few rounds:
+with plyfile, then times, in rounds that call each side once in turn
+(interleaved, so a busy machine's drift falls on both sides alike):
 
 - laspy: ``laspy.read`` plus the float64 x, y, z, the colour and the
   classification as numpy arrays (what a user of laspy needs to start);
@@ -13,13 +14,15 @@ with plyfile, then times, best of a few rounds:
   casts to float32) and streaming every point through ``SceneReader`` in
   chunks of 1 M.
 
-Printed as ratios (theirs / ours: above 1 means ours is faster), with the
-machine, since the machine is shared and absolute times drift.
+Printed as ratios (theirs / ours: above 1 means ours is faster) of the best
+and of the median round, with the machine, since the machine is shared and
+absolute times drift.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import tempfile
 from pathlib import Path
@@ -31,7 +34,7 @@ sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).res
 
 import laspy  # noqa: E402
 import plyfile  # noqa: E402
-from _timing import best_time, machine  # noqa: E402
+from _timing import interleaved_times, machine  # noqa: E402
 
 from contextnet3d.scenes import SceneReader, read_scene  # noqa: E402
 
@@ -94,13 +97,14 @@ def main() -> None:
             ("PLY", "plyfile read + columns", lambda: plyfile_columns(ply_path), ply_path),
         ]
         for kind, theirs_name, theirs, path in rows:
-            t_theirs = best_time(theirs, repeat=args.repeat, min_seconds=0)
-            t_read = best_time(lambda p=path: read_scene(p), repeat=args.repeat, min_seconds=0)
-            t_stream = best_time(lambda p=path: stream(p), repeat=args.repeat, min_seconds=0)
-            print(
-                f"{kind}: {theirs_name} {t_theirs:.3f} s; read_scene {t_read:.3f} s ({t_theirs / t_read:.2f}x); "
-                f"SceneReader chunks of 1M {t_stream:.3f} s ({t_theirs / t_stream:.2f}x)"
-            )
+            times = interleaved_times({"theirs": theirs, "read": lambda p=path: read_scene(p), "stream": lambda p=path: stream(p)}, repeat=args.repeat)
+            best = {name: min(t) for name, t in times.items()}
+            median = {name: statistics.median(t) for name, t in times.items()}
+
+            def ratios(name: str) -> str:
+                return f"{best[name]:.3f} s ({best['theirs'] / best[name]:.2f}x; median {median['theirs'] / median[name]:.2f}x)"
+
+            print(f"{kind}: {theirs_name} {best['theirs']:.3f} s; read_scene {ratios('read')}; SceneReader chunks of 1M {ratios('stream')}")
 
 
 if __name__ == "__main__":
