@@ -205,16 +205,16 @@ impl Extent {
     /// (see [`Extent::add`]).
     #[inline(always)]
     pub(crate) fn widen(&mut self, p: [f64; 3]) {
-        for axis in 0..3 {
+        for (axis, &v) in p.iter().enumerate() {
             // Plain comparisons (one instruction each; f64::min's NaN rule
             // costs several): a NaN may or may not reach the corners, but
             // the finite flag catches it, and corners are used only where
             // every point is finite.
-            if p[axis] < self.low[axis] {
-                self.low[axis] = p[axis];
+            if v < self.low[axis] {
+                self.low[axis] = v;
             }
-            if p[axis] > self.high[axis] {
-                self.high[axis] = p[axis];
+            if v > self.high[axis] {
+                self.high[axis] = v;
             }
         }
     }

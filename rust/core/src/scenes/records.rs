@@ -272,13 +272,13 @@ fn decode_unshifted(layout: &(impl RecordLayout + Copy), records: &[u8], bits: &
     let layout = *layout;
     let stride = layout.record_len();
     let mut extent = super::Extent::EMPTY;
-    // v - v is 0 for a finite v and NaN otherwise, and NaN stays in a sum:
+    // v * 0 is 0 for a finite v and NaN otherwise, and NaN stays in a sum:
     // one check at the end instead of three a point.
     let mut probe = 0.0f64;
     let mut point = |record: &[u8], bits: &mut [u32; 3], xy64: &mut [f64; 2]| {
         let p = layout.xyz(record);
         extent.widen(p);
-        probe += (p[0] - p[0]) + (p[1] - p[1]) + (p[2] - p[2]);
+        probe += p[0] * 0.0 + p[1] * 0.0 + p[2] * 0.0;
         let z = p[2].to_bits();
         *bits = [z as u32, (z >> 32) as u32, 0];
         *xy64 = [p[0], p[1]];
