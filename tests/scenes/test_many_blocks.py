@@ -104,6 +104,37 @@ def test_ply_of_many_blocks_in_any_field_order_with_ushort_colour(tmp_path: Path
     check_scene(tmp_path / "big.ply", xyz, rgb, reference["label"])
 
 
+@pytest.mark.parametrize("columns", ["xyz", "xyz rgb", "xyz label"])
+def test_ply_of_many_blocks_without_colour_or_labels(tmp_path: Path, columns: str) -> None:
+    """Rows lacking colour or labels are decoded column by column (not in the
+    one loop of a full row): the columns they have, and no others."""
+    rng = np.random.default_rng(14)
+    layout = [("x", "f4"), ("y", "f4"), ("z", "f4")]
+    layout += [("red", "u1"), ("green", "u1"), ("blue", "u1")] if "rgb" in columns else []
+    layout += [("label", "u1")] if "label" in columns else []
+    data = np.zeros(N, dtype=layout)
+    for axis in "xyz":
+        data[axis] = rng.uniform(-40, 60, N)
+    for name in {"red", "green", "blue", "label"} & set(data.dtype.names):
+        data[name] = rng.integers(0, 256 if name != "label" else 13, N)
+    plyfile.PlyData([plyfile.PlyElement.describe(data, "vertex")], byte_order="<").write(str(tmp_path / "big.ply"))
+    reference = plyfile.PlyData.read(str(tmp_path / "big.ply"))["vertex"].data
+    xyz = np.column_stack([reference["x"], reference["y"], reference["z"]]).astype(np.float64)
+    scene = read_scene(tmp_path / "big.ply")
+    shifted = xyz - xyz.min(axis=0)
+    np.testing.assert_array_equal(scene.offset, xyz.min(axis=0))
+    np.testing.assert_array_equal(scene.xy64, shifted[:, :2])
+    np.testing.assert_array_equal(scene.xyz, shifted.astype(np.float32))
+    if "rgb" in columns:
+        np.testing.assert_array_equal(scene.rgb, np.column_stack([reference["red"], reference["green"], reference["blue"]]))
+    else:
+        assert scene.rgb is None
+    if "label" in columns:
+        np.testing.assert_array_equal(scene.labels, reference["label"])
+    else:
+        assert scene.labels is None
+
+
 def test_las_of_many_blocks(tmp_path: Path) -> None:
     las = make_las(tmp_path / "big.las")
     xyz = np.column_stack([las.x, las.y, las.z]).astype(np.float64)
