@@ -480,12 +480,12 @@ impl PlyStream {
     fn pick(&self, value: impl Fn(usize) -> f64) -> [f64; 7] {
         let layout = &self.layout;
         let mut out = [0.0; 7];
-        for axis in 0..3 {
-            out[axis] = value(layout.xyz[axis]);
+        for (slot, &index) in out[..3].iter_mut().zip(&layout.xyz) {
+            *slot = value(index);
         }
         if let Some(rgb) = layout.rgb {
-            for k in 0..3 {
-                out[3 + k] = value(rgb[k]);
+            for (slot, &index) in out[3..6].iter_mut().zip(&rgb) {
+                *slot = value(index);
             }
         }
         if let Some(label) = layout.label {
