@@ -520,15 +520,18 @@ fn too_many_memberships(memberships: u64, options: &BlockOptions) -> Error {
     ))
 }
 
+/// What [`sparse_buckets`] returns: the kept blocks and the number of
+/// occupied cells seen.
+type SparseLayout = (Buckets, Vec<(usize, usize)>, usize);
+
 /// The sparse bucketing: every point's cells found exactly (without tables),
 /// the (cell, point) memberships sorted, and runs of at least `min_points`
 /// kept. Memory follows the memberships, not the grid's area.
-/// The sparse layout: kept blocks and the number of occupied cells seen.
 fn sparse_buckets<P: Planar>(
     coordinates: &[P],
     options: &BlockOptions,
     [nx, ny]: [usize; 2],
-) -> Result<(Buckets, Vec<(usize, usize)>, usize)> {
+) -> Result<SparseLayout> {
     let x_rule = AxisRule { cells: nx, block_size: options.block_size, stride: options.stride };
     let y_rule = AxisRule { cells: ny, ..x_rule };
     let ranges = |p: &P| {

@@ -1,8 +1,8 @@
 //! S3DIS preparation: raw rooms to training blocks.
 //!
 //! - [`room`]: reading `Area_N/<room>/Annotations/*.txt` (parallel, with the
-//!   repair rule for the known faults of real copies);
-//! (the blocks themselves are cut by [`crate::blocks`], for any scene);
+//!   repair rule for the known faults of real copies; the blocks themselves
+//!   are cut by [`crate::blocks`], for any scene);
 //! - [`store`]: the binary files of prepared rooms and block shards;
 //! - [`prepare`]: each room's preparation, resumable (the loop over rooms is
 //!   [`crate::prepare`]'s);

@@ -289,7 +289,7 @@ impl MemoryEstimate<'_> {
 /// once; the loop today takes one room at a time, parallel inside it).
 pub fn estimate_memory_bytes<'r>(rooms: &'r [RoomSource], options: Option<&BlockOptions>, rooms_in_flight: usize) -> MemoryEstimate<'r> {
     let mut sets: Vec<((u64, u64), &RoomSource)> = rooms.iter().map(|r| (room_working_set(points_of(r), options), r)).collect();
-    sets.sort_by(|a, b| (b.0 .0.saturating_add(b.0 .1)).cmp(&a.0 .0.saturating_add(a.0 .1)));
+    sets.sort_by_key(|((parse, blocks), _)| std::cmp::Reverse(parse.saturating_add(*blocks)));
     let in_flight = &sets[..rooms_in_flight.max(1).min(sets.len())];
     MemoryEstimate {
         parse: in_flight.iter().fold(0u64, |sum, ((parse, _), _)| sum.saturating_add(*parse)),

@@ -331,7 +331,7 @@ pub(crate) fn read_head(path: &Path, limit: u64) -> Result<Vec<u8>> {
 /// then reports the file properly).
 pub fn point_count(path: &Path) -> Option<u64> {
     match SceneFormat::of_path(path)? {
-        SceneFormat::Las | SceneFormat::Laz | SceneFormat::Ply => SceneReader::open(path).ok().map(|r| r.len() as u64),
+        SceneFormat::Las | SceneFormat::Laz | SceneFormat::Ply => SceneReader::open(path).ok().map(|r| r.len()),
         SceneFormat::Npy => npy::point_count(path).ok(),
         SceneFormat::Pcd => pcd::point_count(path).ok(),
         SceneFormat::Text => text::estimated_point_count(path).ok(),
@@ -408,7 +408,7 @@ mod tests {
         assert_eq!(point_count(&temp_file("count.npy", &npy_f64(&points))), Some(5000));
         // PCD: the POINTS line.
         let mut pcd = b"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 700\nHEIGHT 1\nPOINTS 700\nDATA binary\n".to_vec();
-        pcd.extend(std::iter::repeat(0u8).take(700 * 12));
+        pcd.resize(pcd.len() + 700 * 12, 0);
         assert_eq!(point_count(&temp_file("count.pcd", &pcd)), Some(700));
         // Text: exact when the file fits the sample, within 2 % past it
         // (lines of varied length, a comment header).

@@ -13,6 +13,8 @@ use super::ply::PlyStream;
 use super::{npy, pcd, read_scene, text, ChunkColumnsMut, NextChunk, SceneChunk, SceneFormat};
 use crate::error::{Error, Result};
 
+// One per open file: the streams' hundreds of bytes of decoder state cost nothing.
+#[allow(clippy::large_enum_variant)]
 enum Source {
     Las(LasStream),
     Ply(PlyStream),
