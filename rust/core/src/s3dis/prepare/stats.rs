@@ -26,11 +26,9 @@ pub fn label_histogram(label: &[u8]) -> [u64; LABEL_VALUES] {
 /// Whether a shard's recorded source is an S3DIS room (a room folder, or a
 /// room collected from one) rather than a scene file, whose labels are its own.
 fn source_is_s3dis_room(header: &Header) -> bool {
-    let Some(source) = header.meta("source") else { return true };
-    let path = Path::new(source);
-    // The extension alone: the source may have moved since it was prepared.
-    let scene = path.extension().is_some_and(|_| !matches!(SceneFormat::of_path(path), None | Some(SceneFormat::S3disRoom)));
-    !scene
+    // A scene file goes by its extension (it may have moved since); a room folder has none.
+    let scene_file = |source: &str| matches!(SceneFormat::of_path(Path::new(source)), Some(f) if f != SceneFormat::S3disRoom);
+    !header.meta("source").is_some_and(scene_file)
 }
 
 /// Totals of one area, for `stats`.
@@ -50,11 +48,11 @@ pub struct AreaStats {
 }
 
 impl AreaStats {
+    fn new(area: &str) -> Self {
+        AreaStats { area: area.to_string(), label_points: vec![0; LABEL_VALUES], s3dis_labels: true, ..AreaStats::default() }
+    }
+
     fn add(&mut self, histogram: &[u64; LABEL_VALUES], s3dis: bool) {
-        if self.label_points.is_empty() {
-            self.label_points = vec![0; LABEL_VALUES];
-            self.s3dis_labels = true;
-        }
         for (total, count) in self.label_points.iter_mut().zip(histogram) {
             *total += count;
         }
@@ -76,7 +74,7 @@ pub struct Stats {
 impl Stats {
     /// Points per label value over every area.
     pub fn label_totals(&self) -> Vec<u64> {
-        (0..LABEL_VALUES).map(|l| self.areas.iter().map(|a| a.label_points.get(l).copied().unwrap_or(0)).sum()).collect()
+        (0..LABEL_VALUES).map(|l| self.areas.iter().map(|a| a.label_points[l]).sum()).collect()
     }
 
     /// Whether every room counted is an S3DIS room, so labels 0-12 name S3DIS's classes.
@@ -94,7 +92,7 @@ pub fn stats(input: &Path, policy: BadLinePolicy, progress: &mut dyn FnMut(&str)
     let mut stats = Stats::default();
     let entry = |areas: &mut Vec<AreaStats>, area: &str| -> usize {
         if areas.last().is_none_or(|a| a.area != area) {
-            areas.push(AreaStats { area: area.to_string(), ..AreaStats::default() });
+            areas.push(AreaStats::new(area));
         }
         areas.len() - 1
     };
