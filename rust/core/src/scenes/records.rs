@@ -247,14 +247,13 @@ pub(crate) fn read_unshifted_at(file: &std::fs::File, start: u64, layout: &(impl
         .map_init(Vec::new, |buffer: &mut Vec<u8>, (part, ((bits, xy64), (rgb, labels)))| {
             let from = (part * part_rows * stride) as u64;
             buffer.resize(bits.len() * stride, 0);
-            let mut got = 0;
-            while got < buffer.len() {
-                match file.read_at(&mut buffer[got..], start + from + got as u64) {
-                    Ok(0) => return Ok(RecordsRead::Short(from + got as u64)),
-                    Ok(n) => got += n,
-                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                    Err(e) => return Err(e),
+            match file.read_exact_at(buffer, start + from) {
+                Ok(()) => {}
+                // The file shrank after the length check: what it holds now.
+                Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+                    return Ok(RecordsRead::Short(file.metadata()?.len().saturating_sub(start)));
                 }
+                Err(e) => return Err(e),
             }
             Ok(RecordsRead::Whole(decode_unshifted(layout, buffer, bits, xy64, rgb, labels)))
         })
